@@ -1,0 +1,24 @@
+"""smoothpolicy: learn smooth, robust neural control policies.
+
+Two methods on one shared core:
+
+* VERONICA: trajectory optimization (DDP) and behaviour cloning coupled by ADMM, with an
+  adversarial (AR) or Stackelberg adversarial (SAR) smoothness regularizer.
+* SPaCIL: GAIL with a TRPO generator plus policy- and cost-smoothness regularizers.
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+__all__ = ["__version__", "load_policy"]
+
+
+def load_policy(run_dir):
+    """Load the policy of a run folder as a module from raw observation to action.
+
+    See :func:`smoothpolicy.policies.load_policy`.
+    """
+    from smoothpolicy.policies import load_policy as _load
+
+    return _load(run_dir)

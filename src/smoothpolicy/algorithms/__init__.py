@@ -1,0 +1,1 @@
+"""algorithms layer (see DESIGN.md)."""

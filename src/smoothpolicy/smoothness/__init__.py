@@ -1,0 +1,1 @@
+"""smoothness layer (see DESIGN.md)."""

@@ -1,0 +1,1 @@
+"""trajopt layer (see DESIGN.md)."""
