@@ -1,1 +1,29 @@
-"""smoothness layer (see DESIGN.md)."""
+"""The shared smoothness core (torch only): worst-case perturbations, regularizers, metrics."""
+
+from smoothpolicy.smoothness.divergences import DIVERGENCES, abs_diff, get_divergence, jeffreys, sq_l2
+from smoothpolicy.smoothness.metrics import (
+    action_total_variation,
+    fft_smoothness,
+    jacobian_spectral_norm,
+    smoothness_metric,
+)
+from smoothpolicy.smoothness.perturb import initial_perturbation, project, worst_case_perturbation
+from smoothpolicy.smoothness.regularizers import KINDS, RegularizerKind, SmoothnessRegularizer
+
+__all__ = [
+    "DIVERGENCES",
+    "KINDS",
+    "RegularizerKind",
+    "SmoothnessRegularizer",
+    "abs_diff",
+    "action_total_variation",
+    "fft_smoothness",
+    "get_divergence",
+    "initial_perturbation",
+    "jacobian_spectral_norm",
+    "jeffreys",
+    "project",
+    "smoothness_metric",
+    "sq_l2",
+    "worst_case_perturbation",
+]

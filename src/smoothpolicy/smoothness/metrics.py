@@ -1,0 +1,100 @@
+"""Smoothness metrics of a policy: SPaCIL's J, Jacobian spectral norm, action total variation, FFT smoothness."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import torch
+
+from smoothpolicy.smoothness import _validate as check
+from smoothpolicy.smoothness.perturb import worst_case_perturbation
+
+
+def smoothness_metric(
+    fn: Callable[[torch.Tensor], torch.Tensor],
+    states: torch.Tensor,
+    *,
+    eps: float = 0.01,
+    steps: int = 10,
+    step_size: float = 0.02,
+    generator: torch.Generator | None = None,
+    init_std: float | None = None,
+) -> float:
+    """SPaCIL's J (Eq. 17): ``mean_j max_{s̃ ∈ B(s_j, ε)} ||μ(s_j) − μ(s̃)|| / ||s_j − s̃||``.
+
+    The maximizer is found by projected gradient ascent on ``||μ(s + δ) − μ(s)||²`` from a random
+    start of norm about ``ε`` (``init_std = ε / sqrt(dim)`` unless given); the ratio is then taken at
+    that ``δ``. For a linear ``μ(s) = A s`` it converges to ``σ_max(A)``.
+
+    Args:
+        fn: the deterministic (mean) policy, ``(n, obs_dim) -> (n, act_dim)``.
+        states: ``(n, obs_dim)`` states visited by the policy.
+    """
+    states = check.batch("states", states)
+    if init_std is None:
+        init_std = check.positive("eps", eps) / states.shape[1] ** 0.5
+    with torch.no_grad():
+        clean = fn(states)
+    delta = worst_case_perturbation(
+        fn,
+        states,
+        eps=eps,
+        steps=steps,
+        step_size=step_size,
+        init_std=init_std,
+        generator=generator,
+        clean=clean,
+    )
+    with torch.no_grad():
+        num = (fn(states + delta) - clean).reshape(states.shape[0], -1).norm(dim=1)
+        den = delta.norm(dim=1).clamp_min(torch.finfo(delta.dtype).tiny)
+        return float((num / den).mean())
+
+
+def jacobian_spectral_norm(fn: Callable[[torch.Tensor], torch.Tensor], states: torch.Tensor) -> torch.Tensor:
+    """``σ_max(∂μ/∂s)`` at every state (SPaCIL Eq. 43), batched with ``torch.func``: ``(n, obs_dim) -> (n,)``."""
+    states = check.batch("states", states)
+
+    def single(s: torch.Tensor) -> torch.Tensor:
+        return fn(s.unsqueeze(0)).squeeze(0)
+
+    jac = torch.func.vmap(torch.func.jacrev(single))(states.detach())
+    jac = jac.reshape(states.shape[0], -1, states.shape[1])
+    return torch.linalg.matrix_norm(jac, ord=2).detach()
+
+
+def _actions(actions: np.ndarray | torch.Tensor) -> np.ndarray:
+    arr = (
+        actions.detach().cpu().numpy()
+        if isinstance(actions, torch.Tensor)
+        else np.asarray(actions, dtype=float)
+    )
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim < 2 or arr.shape[-2] < 2:
+        raise ValueError(f"actions must have shape (..., T, act_dim) with T >= 2, got {arr.shape}.")
+    if not np.isfinite(arr).all():
+        raise ValueError("actions contain NaN or inf values; all entries must be finite.")
+    return arr
+
+
+def action_total_variation(actions: np.ndarray | torch.Tensor) -> float:
+    """``mean |u_{t+1} − u_t|`` over time steps, action dimensions and episodes; ``(..., T, act_dim)``."""
+    arr = _actions(actions)
+    return float(np.abs(np.diff(arr, axis=-2)).mean())
+
+
+def fft_smoothness(actions: np.ndarray | torch.Tensor) -> float:
+    """The frequency-weighted smoothness of CAPS (Mysore et al., 2021): ``mean_i M_i · f_i / (f_s / 2)``.
+
+    ``M_i`` is the single-sided amplitude spectrum of each action dimension over time and ``f_i / (f_s/2)``
+    its normalized frequency in ``[0, 1]`` (so the time step drops out); averaged over action dimensions
+    and episodes. Lower is smoother; a constant sequence scores 0. ``actions: (..., T, act_dim)``.
+    """
+    arr = _actions(actions)
+    T = arr.shape[-2]
+    amp = np.abs(np.fft.rfft(arr, axis=-2)) * (2.0 / T)
+    freq = np.fft.rfftfreq(T, d=1.0) * 2.0  # normalized: Nyquist = 1
+    weighted = (amp * freq[:, None]).mean(axis=-2)
+    return float(weighted.mean())
