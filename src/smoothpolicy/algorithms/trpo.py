@@ -1,0 +1,724 @@
+"""Trust region policy optimization (TRPO, SPaCIL Eq. 2 and, with an extra term, Eq. 13).
+
+The policy is a Gaussian MLP (400-300 tanh, state-independent log-std) behind a running observation
+normalizer (inside the saved :class:`~smoothpolicy.policies.ControlPolicy`, so ``load_policy`` maps raw
+observations to mean actions); the value network is a 100-100 tanh MLP on the same normalized input.
+One iteration: sample ``batch_size`` transitions, fold their observations into the normalizer, GAE,
+then a natural-gradient step (conjugate gradient on Fisher-vector products with damping) scaled to the
+KL bound and a backtracking line search that keeps the KL under ``max_kl`` and improves the objective,
+then Adam epochs on the value network.
+
+``trpo_step`` accepts ``extra_loss(net, feats) -> scalar``, a differentiable term subtracted from the
+surrogate (SPaCIL's λ1 · policy smoothness); the line search checks the full objective.
+
+The pure functions (``conjugate_gradient``, ``fisher_vector_product``, ``gae``, ``gaussian_kl``) carry
+their shapes in the docstring; :func:`train` reads top to bottom and is also the expert trainer.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+import typing
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import torch
+from torch import nn
+
+from smoothpolicy.policies import MLP, ControlPolicy, GaussianMLP, make_policy, save_policy
+from smoothpolicy.policies.io import atomic_torch_save
+from smoothpolicy.runio import UsageError, append_jsonl, atomic_write_json, read_jsonl
+
+# --------------------------------------------------------------------------------------------------
+# Configuration
+# --------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TRPOConfig:
+    """TRPO hyperparameters (SPaCIL Appendix B.1–B.2).
+
+    Attributes:
+        env_id: Gymnasium environment id.
+        seed: seeds the network initialization, the environments and the action noise.
+        iterations: number of TRPO iterations.
+        batch_size: environment steps sampled per iteration (paper: 50000, Reacher 5000).
+        num_envs: environment copies stepped together during sampling (a speed knob only).
+        gamma: discount factor γ (paper: 0.995, Reacher 0.99).
+        gae_lambda: GAE parameter τ (paper: Reacher 0.95, Hopper/Walker2d 0.99, others 0.97).
+        max_kl: the KL bound δ of Eq. 2 (paper: 0.01).
+        damping: added to the Fisher matrix in the conjugate gradient (paper: 0.01).
+        cg_iters: conjugate-gradient iterations.
+        line_search_steps: backtracking steps of the line search.
+        line_search_shrink: step shrink factor per backtracking step.
+        normalize_advantage: standardize the advantages of a batch.
+        policy_hidden: hidden widths of the policy mean network (paper: 400, 300).
+        value_hidden: hidden widths of the value network (paper: 100, 100).
+        activation: hidden activation of all networks (paper: tanh).
+        log_std_init: initial log standard deviation of the Gaussian policy.
+        normalize_obs: keep a running observation normalizer in front of policy and value networks.
+        value_lr: Adam learning rate of the value network (paper: 1e-3).
+        value_epochs: passes over the batch per iteration for the value network.
+        value_minibatch: minibatch size of the value network's Adam steps.
+        eval_every: evaluate the mean action on a separate environment every this many iterations.
+        eval_episodes: episodes per evaluation (the best evaluated policy is kept as ``policy.pt``).
+    """
+
+    env_id: str = "Hopper-v5"
+    seed: int = 0
+    iterations: int = 200
+    batch_size: int = 5000
+    num_envs: int = 8
+    gamma: float = 0.99
+    gae_lambda: float = 0.97
+    max_kl: float = 0.01
+    damping: float = 0.01
+    cg_iters: int = 10
+    line_search_steps: int = 10
+    line_search_shrink: float = 0.5
+    normalize_advantage: bool = True
+    policy_hidden: tuple[int, ...] = (400, 300)
+    value_hidden: tuple[int, ...] = (100, 100)
+    activation: str = "tanh"
+    log_std_init: float = 0.0
+    normalize_obs: bool = True
+    value_lr: float = 1e-3
+    value_epochs: int = 10
+    value_minibatch: int = 256
+    eval_every: int = 5
+    eval_episodes: int = 10
+
+    def __post_init__(self) -> None:
+        positive = (
+            "iterations batch_size num_envs cg_iters line_search_steps value_epochs value_minibatch "
+            "eval_every eval_episodes"
+        )
+        for name in positive.split():
+            if int(getattr(self, name)) < 1:
+                raise UsageError(f"{name} must be a positive integer, got {getattr(self, name)!r}.")
+        for name in ("max_kl", "value_lr"):
+            if not float(getattr(self, name)) > 0:
+                raise UsageError(f"{name} must be positive, got {getattr(self, name)!r}.")
+        for name in ("gamma", "gae_lambda", "line_search_shrink"):
+            if not 0.0 < float(getattr(self, name)) <= 1.0:
+                raise UsageError(f"{name} must lie in (0, 1], got {getattr(self, name)!r}.")
+        if float(self.damping) < 0:
+            raise UsageError(f"damping must be non-negative, got {self.damping!r}.")
+
+
+def paper_trpo_settings(env_id: str) -> dict[str, Any]:
+    """γ, τ, batch size and iterations of SPaCIL Appendix B.2 for ``env_id``."""
+    name = env_id.split("-")[0]
+    if name == "Reacher":
+        return {"gamma": 0.99, "gae_lambda": 0.95, "batch_size": 5000, "iterations": 200}
+    lam = 0.99 if name in ("Hopper", "Walker2d") else 0.97
+    return {"gamma": 0.995, "gae_lambda": lam, "batch_size": 50000, "iterations": 500}
+
+
+TRPO_PRESETS = ("quick", "paper")
+
+
+def trpo_preset(name: str, env_id: str = "Hopper-v5", **overrides: Any) -> TRPOConfig:
+    """``paper``: Appendix B.2 (batch 50000, 500 iterations, env-specific γ/τ, eval on 20000 steps).
+    ``quick``: batch 5000, γ=0.99, paper τ, 200 iterations (1M steps; minutes on 2 cores)."""
+    if name == "paper":
+        base = dict(paper_trpo_settings(env_id), eval_episodes=20, eval_every=1)
+    elif name == "quick":
+        paper = paper_trpo_settings(env_id)
+        base = {"gamma": 0.99, "gae_lambda": min(paper["gae_lambda"], 0.97), "batch_size": 5000}
+        base["iterations"] = 100 if env_id.startswith("Reacher") else 200
+    else:
+        raise UsageError(f"--preset must be one of {', '.join(TRPO_PRESETS)}, got {name!r}.")
+    return TRPOConfig(**{"env_id": env_id, **base, **overrides})
+
+
+def config_with_overrides(config: Any, overrides: Mapping[str, str]) -> Any:
+    """A copy of the frozen dataclass ``config`` with fields set from strings (``a.b`` for nested fields).
+
+    Raises :class:`UsageError` naming the field, the value and what is accepted.
+    """
+    for key, text in overrides.items():
+        head, _, rest = key.partition(".")
+        fields = {f.name: f for f in dataclasses.fields(config)}
+        if head not in fields:
+            raise UsageError(f"unknown config field {key!r}; accepted: {', '.join(sorted(fields))}.")
+        current = getattr(config, head)
+        if rest:
+            if not dataclasses.is_dataclass(current):
+                raise UsageError(f"config field {head!r} has no sub-fields; cannot set {key!r}.")
+            value = config_with_overrides(current, {rest: text})
+        else:
+            hint = typing.get_type_hints(type(config))[head]
+            value = _parse_field(key, str(text), hint)
+        config = dataclasses.replace(config, **{head: value})
+    return config
+
+
+def _parse_field(key: str, text: str, hint: Any) -> Any:
+    origin = typing.get_origin(hint)
+    try:
+        if hint is bool:
+            if text.lower() in ("1", "true", "yes", "on"):
+                return True
+            if text.lower() in ("0", "false", "no", "off"):
+                return False
+            raise ValueError
+        if hint is int:
+            return int(text)
+        if hint is float:
+            return float(text)
+        if hint is str:
+            return text
+        if origin is Literal:
+            if text not in typing.get_args(hint):
+                raise ValueError
+            return text
+        if origin is tuple:
+            item = typing.get_args(hint)[0]
+            return tuple(item(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        pass
+    else:
+        raise UsageError(f"config field {key!r} has a type this parser does not handle ({hint}).")
+    accepted = {bool: "true or false", int: "an integer", float: "a number"}.get(hint, str(hint))
+    if origin is Literal:
+        accepted = "one of " + ", ".join(typing.get_args(hint))
+    if origin is tuple:
+        accepted = "comma-separated integers"
+    raise UsageError(f"config field {key!r} got {text!r}; expected {accepted}.")
+
+
+# --------------------------------------------------------------------------------------------------
+# Networks (SPaCIL B.1.1 initialization)
+# --------------------------------------------------------------------------------------------------
+
+
+def paper_init_(mlp: MLP, generator: torch.Generator) -> MLP:
+    """SPaCIL B.1.1: every weight and bias ~ U(-k, k) with k = 1/sqrt(fan_in); the last layer has
+    zero bias and its weights multiplied by 0.1. In place; returns ``mlp``."""
+    linears = [m for m in mlp.modules() if isinstance(m, nn.Linear)]
+    with torch.no_grad():
+        for layer in linears:
+            k = 1.0 / math.sqrt(layer.in_features)
+            layer.weight.copy_((torch.rand(layer.weight.shape, generator=generator) * 2 - 1) * k)
+            layer.bias.copy_((torch.rand(layer.bias.shape, generator=generator) * 2 - 1) * k)
+        linears[-1].weight.mul_(0.1)
+        linears[-1].bias.zero_()
+    return mlp
+
+
+def build_actor_critic(
+    cfg: TRPOConfig, obs_dim: int, act_dim: int, act_low, act_high, generator: torch.Generator, extra=None
+) -> tuple[ControlPolicy, MLP]:
+    """The Gaussian policy (normalizer inside) and the value network, initialized as in B.1.1."""
+    policy = make_policy(
+        "gaussian_mlp",
+        obs_dim,
+        act_dim,
+        cfg.policy_hidden,
+        activation=cfg.activation,
+        normalize=cfg.normalize_obs,
+        act_low=act_low,
+        act_high=act_high,
+        log_std_init=cfg.log_std_init,
+        extra=extra,
+    )
+    net = policy.net
+    assert isinstance(net, GaussianMLP)
+    paper_init_(net.mean_net, generator)
+    value = paper_init_(MLP(obs_dim, 1, cfg.value_hidden, cfg.activation), generator)
+    return policy, value
+
+
+# --------------------------------------------------------------------------------------------------
+# Pure math
+# --------------------------------------------------------------------------------------------------
+
+
+def flat_params(module: nn.Module) -> torch.Tensor:
+    """All parameters of ``module`` as one vector ``(p,)``."""
+    return torch.cat([p.detach().reshape(-1) for p in module.parameters()])
+
+
+def set_flat_params_(module: nn.Module, flat: torch.Tensor) -> None:
+    """Copy the vector ``flat: (p,)`` into the parameters of ``module`` (in order)."""
+    i = 0
+    with torch.no_grad():
+        for p in module.parameters():
+            n = p.numel()
+            p.copy_(flat[i : i + n].view_as(p))
+            i += n
+
+
+def flat_grad(y: torch.Tensor, params, **kwargs) -> torch.Tensor:
+    """``∂y/∂params`` as one vector (zeros for parameters ``y`` does not depend on)."""
+    params = list(params)
+    grads = torch.autograd.grad(y, params, allow_unused=True, **kwargs)
+    return torch.cat([(torch.zeros_like(p) if g is None else g).reshape(-1) for g, p in zip(grads, params)])
+
+
+def gaussian_log_prob(mean: torch.Tensor, log_std: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+    """Log-density of a diagonal Gaussian: ``mean, act: (n, d)``, ``log_std: (d,)`` -> ``(n,)``."""
+    var = torch.exp(2 * log_std)
+    return (-((act - mean) ** 2) / (2 * var) - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+
+
+def gaussian_kl(
+    mean_p: torch.Tensor, log_std_p: torch.Tensor, mean_q: torch.Tensor, log_std_q: torch.Tensor
+) -> torch.Tensor:
+    """``KL(p || q)`` of diagonal Gaussians: means ``(n, d)``, log-stds ``(d,)`` -> ``(n,)``."""
+    var_p, var_q = torch.exp(2 * log_std_p), torch.exp(2 * log_std_q)
+    return (log_std_q - log_std_p + (var_p + (mean_p - mean_q) ** 2) / (2 * var_q) - 0.5).sum(-1)
+
+
+def conjugate_gradient(
+    avp: Callable[[torch.Tensor], torch.Tensor], b: torch.Tensor, iters: int, residual_tol: float = 1e-10
+) -> torch.Tensor:
+    """Approximately solve ``A x = b`` for a symmetric positive definite ``A`` given by ``avp(v) = A v``.
+
+    ``b: (p,)`` -> ``x: (p,)``; stops early when the squared residual falls below ``residual_tol``.
+    """
+    x = torch.zeros_like(b)
+    r = b.clone()
+    p = b.clone()
+    rr = r @ r
+    for _ in range(int(iters)):
+        if rr < residual_tol:
+            break
+        ap = avp(p)
+        alpha = rr / (p @ ap)
+        x = x + alpha * p
+        r = r - alpha * ap
+        rr_new = r @ r
+        p = r + (rr_new / rr) * p
+        rr = rr_new
+    return x
+
+
+def fisher_vector_product(
+    net: GaussianMLP, feats: torch.Tensor, v: torch.Tensor, damping: float
+) -> torch.Tensor:
+    """``(F + damping I) v`` where ``F`` is the Hessian, at the current parameters, of the mean
+    ``KL(π_current(fixed) || π_θ)`` over ``feats: (n, obs_dim)`` (the Fisher information); ``v: (p,)``."""
+    params = list(net.parameters())
+    mean = net(feats)
+    log_std = net.log_std
+    kl = gaussian_kl(mean.detach(), log_std.detach(), mean, log_std).mean()
+    grad = flat_grad(kl, params, create_graph=True)
+    hv = flat_grad(grad @ v, params)
+    return hv + float(damping) * v
+
+
+def gae(
+    reward: np.ndarray,
+    value: np.ndarray,
+    next_value: np.ndarray,
+    terminated: np.ndarray,
+    end: np.ndarray,
+    gamma: float,
+    lam: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Generalized advantage estimation over contiguous trajectory segments.
+
+    Args:
+        reward, value, next_value: ``(n,)``: r_t, V(s_t), V(s_{t+1}).
+        terminated: ``(n,)`` s_{t+1} is terminal (``next_value`` is not used).
+        end: ``(n,)`` the segment ends after step t (no lookahead past it).
+        gamma, lam: discount γ and GAE parameter τ.
+
+    Returns:
+        ``(advantage, value_target)``, each ``(n,)``, ``value_target = advantage + value``.
+    """
+    n = len(reward)
+    adv = np.zeros(n)
+    delta = reward + gamma * next_value * (1.0 - terminated.astype(np.float64)) - value
+    running = 0.0
+    for t in range(n - 1, -1, -1):
+        if end[t]:
+            running = 0.0
+        running = delta[t] + gamma * lam * running
+        adv[t] = running
+    return adv, adv + value
+
+
+@dataclass(frozen=True)
+class TRPOStepInfo:
+    """What one TRPO step did.
+
+    Attributes:
+        surrogate_before: objective (surrogate minus extra term) before the step.
+        surrogate_after: objective after the step (equal to before if the step was rejected).
+        extra_before: the extra term before the step (0 when none).
+        kl: mean KL(old || new) after the step.
+        step_fraction: accepted fraction of the full natural-gradient step (0: rejected).
+        grad_norm: norm of the objective's gradient.
+    """
+
+    surrogate_before: float
+    surrogate_after: float
+    extra_before: float
+    kl: float
+    step_fraction: float
+    grad_norm: float
+
+
+def trpo_step(
+    net: GaussianMLP,
+    feats: torch.Tensor,
+    act: torch.Tensor,
+    adv: torch.Tensor,
+    *,
+    max_kl: float,
+    damping: float,
+    cg_iters: int,
+    line_search_steps: int,
+    line_search_shrink: float,
+    extra_loss: Callable[[GaussianMLP, torch.Tensor], torch.Tensor] | None = None,
+) -> TRPOStepInfo:
+    """One TRPO update of ``net`` in place: maximize ``mean(ratio · adv) − extra_loss(net, feats)``
+    subject to ``mean KL(π_old || π_new) ≤ max_kl``.
+
+    Args:
+        net: Gaussian policy network on normalized observations.
+        feats: ``(n, obs_dim)`` normalized observations.
+        act: ``(n, act_dim)`` sampled actions.
+        adv: ``(n,)`` advantages.
+        extra_loss: a differentiable term the step also minimizes (e.g. SPaCIL's λ1 · R^π).
+    """
+    params = list(net.parameters())
+    with torch.no_grad():
+        old_mean = net(feats)
+        old_log_std = net.log_std.detach().clone()
+        old_logp = gaussian_log_prob(old_mean, old_log_std, act)
+
+    def objective() -> tuple[torch.Tensor, torch.Tensor]:
+        logp = gaussian_log_prob(net(feats), net.log_std, act)
+        surr = (torch.exp(logp - old_logp) * adv).mean()
+        extra = extra_loss(net, feats) if extra_loss is not None else torch.zeros(())
+        return surr - extra, extra
+
+    obj, extra = objective()
+    g = flat_grad(obj, params)
+    step_dir = conjugate_gradient(lambda v: fisher_vector_product(net, feats, v, damping), g, cg_iters)
+    shs = 0.5 * step_dir @ fisher_vector_product(net, feats, step_dir, damping)
+    theta = flat_params(net)
+    obj_before = float(obj.detach())
+    if not torch.isfinite(shs) or shs <= 0:
+        return TRPOStepInfo(obj_before, obj_before, float(extra.detach()), 0.0, 0.0, float(g.norm()))
+    full_step = step_dir * torch.sqrt(2 * max_kl / (2 * shs))  # so that ½ sᵀFs = max_kl
+    fraction = 1.0
+    with torch.no_grad():
+        for _ in range(int(line_search_steps)):
+            set_flat_params_(net, theta + fraction * full_step)
+            new_obj, _ = objective()
+            kl = gaussian_kl(old_mean, old_log_std, net(feats), net.log_std).mean()
+            if torch.isfinite(new_obj) and float(kl) <= max_kl and float(new_obj) > obj_before:
+                return TRPOStepInfo(
+                    obj_before, float(new_obj), float(extra.detach()), float(kl), fraction, float(g.norm())
+                )
+            fraction *= line_search_shrink
+        set_flat_params_(net, theta)
+    return TRPOStepInfo(obj_before, obj_before, float(extra.detach()), 0.0, 0.0, float(g.norm()))
+
+
+def fit_value(
+    value: MLP,
+    optimizer: torch.optim.Optimizer,
+    feats: torch.Tensor,
+    target: torch.Tensor,
+    *,
+    epochs: int,
+    minibatch: int,
+    generator: torch.Generator,
+) -> float:
+    """Adam epochs of mean-squared error on ``feats: (n, obs_dim) -> target: (n,)``; returns the last loss."""
+    n = feats.shape[0]
+    loss = torch.zeros(())
+    for _ in range(int(epochs)):
+        perm = torch.randperm(n, generator=generator)
+        for start in range(0, n, int(minibatch)):
+            idx = perm[start : start + int(minibatch)]
+            loss = ((value(feats[idx]).squeeze(-1) - target[idx]) ** 2).mean()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+    return float(loss.detach())
+
+
+def sample_actions(policy: ControlPolicy, generator: torch.Generator) -> Callable[[np.ndarray], np.ndarray]:
+    """``obs: (b, obs_dim) -> act: (b, act_dim)`` drawn from the Gaussian policy with ``generator``."""
+    net = policy.net
+
+    def act_fn(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            feats = policy.features(torch.as_tensor(obs, dtype=torch.float32))
+            mean = net(feats)
+            noise = torch.randn(mean.shape, generator=generator)
+            return (mean + noise * net.std()).double().numpy()
+
+    return act_fn
+
+
+def mean_action(policy: ControlPolicy) -> Callable[[torch.Tensor], torch.Tensor]:
+    """``obs -> mean action`` clipped to the limits (the evaluation action of the paper)."""
+    return lambda obs: policy(obs)
+
+
+# --------------------------------------------------------------------------------------------------
+# Run folder (config.json, metrics.jsonl, TensorBoard, checkpoints)
+# --------------------------------------------------------------------------------------------------
+
+
+def rng_state_to_json(rng: np.random.Generator) -> str:
+    """A numpy Generator's state as a JSON string (checkpoints hold plain data only)."""
+    return json.dumps(rng.bit_generator.state)
+
+
+def rng_from_json(text: str) -> np.random.Generator:
+    rng = np.random.default_rng()
+    rng.bit_generator.state = json.loads(text)
+    return rng
+
+
+class RunFolder:
+    """A training run's folder: ``config.json``, ``metrics.jsonl``, ``tb/``, ``checkpoint.pt``,
+    ``policy.pt`` (the best evaluated policy), ``policy-last.pt``.
+
+    ``resume=False`` refuses a folder that already holds a run; ``resume=True`` requires one whose
+    ``config.json`` matches ``config`` and truncates ``metrics.jsonl`` to the checkpoint's iteration.
+    """
+
+    def __init__(self, path: str | Path, config: Any, algorithm: str, *, resume: bool):
+        from smoothpolicy.runio import ensure_writable_dir
+
+        self.path = ensure_writable_dir(path)
+        self.config_json = {"algorithm": algorithm, "config": asdict(config)}
+        cfg_file = self.path / "config.json"
+        if resume:
+            if not (self.path / "checkpoint.pt").is_file():
+                raise UsageError(f"--resume: {str(self.path)!r} holds no checkpoint.pt to resume from.")
+            saved = json.loads(cfg_file.read_text()) if cfg_file.is_file() else None
+            now = json.loads(json.dumps(self.config_json, default=list))
+            if saved is not None and saved != now:
+                changed = sorted(
+                    k for k in now["config"] if saved.get("config", {}).get(k) != now["config"][k]
+                )
+                raise UsageError(
+                    f"--resume: the config differs from {str(cfg_file)!r} in {changed or ['algorithm']}; "
+                    "resume with the same options."
+                )
+        elif cfg_file.exists() or (self.path / "checkpoint.pt").exists():
+            raise UsageError(
+                f"--out {str(self.path)!r} already holds a run; pass --resume or give a new folder."
+            )
+        atomic_write_json(cfg_file, self.config_json)
+        self._writer = None
+
+    @property
+    def metrics_path(self) -> Path:
+        return self.path / "metrics.jsonl"
+
+    def writer(self):
+        if self._writer is None:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self._writer = SummaryWriter(log_dir=str(self.path / "tb"))
+        return self._writer
+
+    def log(self, record: Mapping[str, Any]) -> None:
+        """Append ``record`` to metrics.jsonl and its numbers to TensorBoard (x-axis: iteration)."""
+        append_jsonl(self.metrics_path, dict(record))
+        step = int(record["iteration"])
+        for key, val in record.items():
+            if isinstance(val, (int, float)) and not isinstance(val, bool) and key != "iteration":
+                if math.isfinite(float(val)):
+                    self.writer().add_scalar(key, float(val), step)
+        self.writer().flush()
+
+    def save_checkpoint(self, state: Mapping[str, Any]) -> None:
+        atomic_torch_save(dict(state), self.path / "checkpoint.pt")
+
+    def load_checkpoint(self) -> dict[str, Any]:
+        path = self.path / "checkpoint.pt"
+        try:
+            state = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as exc:
+            raise UsageError(f"checkpoint {str(path)!r} is not readable ({exc}).") from exc
+        rows = [r for r in read_jsonl(self.metrics_path) if int(r["iteration"]) <= int(state["iteration"])]
+        from smoothpolicy.runio import atomic_write_bytes
+
+        atomic_write_bytes(
+            self.metrics_path, "".join(json.dumps(r, sort_keys=True) + "\n" for r in rows).encode()
+        )
+        return state
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+
+
+@dataclass(frozen=True)
+class TRPORecord:
+    """One iteration of :func:`train` (a line of metrics.jsonl)."""
+
+    iteration: int
+    env_steps: int
+    episodes: int
+    train_return: float
+    train_length: float
+    eval_return: float
+    best_eval_return: float
+    surrogate_before: float
+    surrogate_after: float
+    kl: float
+    step_fraction: float
+    value_loss: float
+    policy_std: float
+    sample_seconds: float
+    update_seconds: float
+    steps_per_second: float
+    extra: dict[str, float] = field(default_factory=dict)
+
+
+def evaluate_mean_action(policy: ControlPolicy, env_id: str, episodes: int, seed: int) -> float:
+    """Average return of the mean action over ``episodes`` episodes (the paper's evaluation)."""
+    from smoothpolicy.sim.gym_utils import run_episodes
+
+    return float(run_episodes(mean_action(policy), env_id, episodes, seed).returns.mean())
+
+
+def _snapshot(module: nn.Module) -> dict[str, torch.Tensor]:
+    return {k: v.detach().clone() for k, v in module.state_dict().items()}
+
+
+def train(cfg: TRPOConfig, out: str | Path, *, resume: bool = False, progress: bool = True) -> Path:
+    """Train a Gaussian policy on the environment's reward with TRPO; write the run folder ``out``.
+
+    Returns ``out``. ``policy.pt`` is the best policy on the evaluation environment (mean action).
+    A Ctrl-C writes ``policy-last.pt`` and leaves the last complete iteration's checkpoint.
+    """
+    from tqdm import tqdm
+
+    from smoothpolicy.sim.gym_utils import VecSampler, env_info
+
+    info = env_info(cfg.env_id)
+    run = RunFolder(out, cfg, "trpo", resume=resume)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    extra = {"algorithm": "trpo", "env_id": cfg.env_id, "gymnasium": info.gymnasium_version}
+    policy, value = build_actor_critic(
+        cfg, info.obs_dim, info.act_dim, info.act_low, info.act_high, gen, extra
+    )
+    net = policy.net
+    assert isinstance(net, GaussianMLP)
+    value_opt = torch.optim.Adam(value.parameters(), lr=cfg.value_lr)
+    start, best_eval, env_steps = 0, -math.inf, 0
+    if resume:
+        state = run.load_checkpoint()
+        policy.load_state_dict(state["policy"])
+        value.load_state_dict(state["value"])
+        value_opt.load_state_dict(state["value_opt"])
+        gen.set_state(state["generator"])
+        start, best_eval, env_steps = (
+            int(state["iteration"]),
+            float(state["best_eval"]),
+            int(state["env_steps"]),
+        )
+    # Episodes in flight are not checkpointed: a resumed run restarts them with iteration-derived seeds.
+    sampler = VecSampler(cfg.env_id, cfg.num_envs, seed=cfg.seed * 100_003 + start * 1_009)
+    act_fn = sample_actions(policy, gen)
+    bar = tqdm(range(start, cfg.iterations), desc=f"trpo {cfg.env_id}", disable=not progress)
+    try:
+        for it in bar:
+            t0 = time.perf_counter()
+            batch = sampler.sample(act_fn, cfg.batch_size)
+            t1 = time.perf_counter()
+            if policy.normalizer is not None:
+                policy.normalizer.update(torch.as_tensor(batch.obs))
+            obs = torch.as_tensor(batch.obs, dtype=torch.float32)
+            with torch.no_grad():
+                feats = policy.features(obs)
+                next_feats = policy.features(torch.as_tensor(batch.next_obs, dtype=torch.float32))
+                v, v_next = (
+                    value(feats).squeeze(-1).double().numpy(),
+                    value(next_feats).squeeze(-1).double().numpy(),
+                )
+            adv, target = gae(batch.reward, v, v_next, batch.terminated, batch.end, cfg.gamma, cfg.gae_lambda)
+            adv_t = torch.as_tensor(adv, dtype=torch.float32)
+            if cfg.normalize_advantage:
+                adv_t = (adv_t - adv_t.mean()) / (adv_t.std() + 1e-8)
+            step = trpo_step(
+                net,
+                feats,
+                torch.as_tensor(batch.act, dtype=torch.float32),
+                adv_t,
+                max_kl=cfg.max_kl,
+                damping=cfg.damping,
+                cg_iters=cfg.cg_iters,
+                line_search_steps=cfg.line_search_steps,
+                line_search_shrink=cfg.line_search_shrink,
+            )
+            value_loss = fit_value(
+                value,
+                value_opt,
+                feats,
+                torch.as_tensor(target, dtype=torch.float32),
+                epochs=cfg.value_epochs,
+                minibatch=cfg.value_minibatch,
+                generator=gen,
+            )
+            env_steps += batch.size
+            eval_return = math.nan
+            if (it + 1) % cfg.eval_every == 0 or it + 1 == cfg.iterations:
+                eval_return = evaluate_mean_action(policy, cfg.env_id, cfg.eval_episodes, 10**6 + it * 1000)
+                if eval_return > best_eval:
+                    best_eval = eval_return
+                    save_policy(policy, run.path / "policy.pt")
+            t2 = time.perf_counter()
+            rec = TRPORecord(
+                iteration=it + 1,
+                env_steps=env_steps,
+                episodes=len(batch.episode_returns),
+                train_return=float(batch.episode_returns.mean()) if len(batch.episode_returns) else math.nan,
+                train_length=float(batch.episode_lengths.mean()) if len(batch.episode_lengths) else math.nan,
+                eval_return=eval_return,
+                best_eval_return=best_eval,
+                surrogate_before=step.surrogate_before,
+                surrogate_after=step.surrogate_after,
+                kl=step.kl,
+                step_fraction=step.step_fraction,
+                value_loss=value_loss,
+                policy_std=float(net.std().mean().detach()),
+                sample_seconds=t1 - t0,
+                update_seconds=t2 - t1,
+                steps_per_second=batch.size / (t2 - t0),
+            )
+            run.log(asdict(rec))
+            run.save_checkpoint(
+                {
+                    "iteration": it + 1,
+                    "env_steps": env_steps,
+                    "best_eval": best_eval,
+                    "policy": _snapshot(policy),
+                    "value": _snapshot(value),
+                    "value_opt": value_opt.state_dict(),
+                    "generator": gen.get_state(),
+                }
+            )
+            bar.set_postfix(ret=f"{rec.train_return:.1f}", eval=f"{eval_return:.1f}")
+    except KeyboardInterrupt:
+        save_policy(policy, run.path / "policy-last.pt")
+        raise
+    finally:
+        bar.close()
+        sampler.close()
+        run.close()
+    save_policy(policy, run.path / "policy-last.pt")
+    if not (run.path / "policy.pt").exists():
+        save_policy(policy, run.path / "policy.pt")
+    return run.path
