@@ -1,0 +1,184 @@
+"""The policy update shared by BC and VERONICA: behaviour cloning plus α × a smoothness regularizer.
+
+VERONICA Algorithm 2 / Eq. 6–10: for every mini-batch of trajectory points ``(x, u)``,
+``loss = mean ||π(x) − u||² + α · reg(π, x)`` where the regularizer perturbs the robot *state* ``x``
+(not the goal part of the observation) in an ε-ball; AdamW on the policy, plain gradient ascent
+(SGD) on the perturbation, optional gradient-norm clipping, and model averaging over the last
+``average_fraction`` of the epochs (``torch.optim.swa_utils.AveragedModel``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import torch
+from torch.optim.swa_utils import AveragedModel
+from tqdm.auto import tqdm
+
+from smoothpolicy.policies import ControlPolicy
+from smoothpolicy.smoothness import SmoothnessRegularizer
+from smoothpolicy.smoothness.regularizers import RegularizerKind
+from smoothpolicy.tasks import Task
+
+
+class NonFiniteLossError(RuntimeError):
+    """The training loss became NaN or inf; the run stops and keeps its last good checkpoint."""
+
+
+@dataclass(frozen=True)
+class FitConfig:
+    """Hyperparameters of one policy update (VERONICA Appendix D).
+
+    Attributes:
+        reg: smoothness regularizer: ``none``, ``gaussian``, ``ar`` or ``sar``.
+        alpha: regularization weight α.
+        eps: radius ε of the state perturbation ball.
+        adv_steps: perturbation ascent steps K.
+        lr_adv: perturbation step size (the paper's lr_adv; SGD).
+        init_std: std σ of δ⁰ (and of the noise of the ``gaussian`` regularizer).
+        norm: ``l2`` or ``linf`` ball.
+        epochs: passes over the data per policy update.
+        batch_size: mini-batch size.
+        lr: AdamW learning rate lr_p.
+        weight_decay: AdamW weight decay.
+        grad_clip: gradient-norm clip (``inf`` for none).
+        average_fraction: model averaging over this last fraction of the epochs (0 for none).
+    """
+
+    reg: RegularizerKind = "sar"
+    alpha: float = 1.0
+    eps: float = 5e-3
+    adv_steps: int = 1
+    lr_adv: float = 5e-3
+    init_std: float = 1e-3
+    norm: Literal["l2", "linf"] = "l2"
+    epochs: int = 300
+    batch_size: int = 256
+    lr: float = 1e-3
+    weight_decay: float = 1e-2
+    grad_clip: float = math.inf
+    average_fraction: float = 0.25
+
+    def regularizer(self) -> SmoothnessRegularizer:
+        return SmoothnessRegularizer(
+            self.reg,
+            eps=self.eps,
+            steps=self.adv_steps,
+            step_size=self.lr_adv,
+            init_std=self.init_std,
+            norm=self.norm,
+        )
+
+
+def observation_torch(task: Task, x: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+    """Differentiable twin of :meth:`Task.observation`: ``x (n, nx), goal (n, nq) -> (n, obs_dim)``."""
+    if task.observation_kind == "cartpole":
+        th = x[:, 1]
+        return torch.stack([x[:, 0], torch.cos(th), torch.sin(th), x[:, 2], x[:, 3]], dim=1)
+    return torch.cat([x, goal.to(x.dtype)], dim=1)
+
+
+def state_policy(
+    task: Task, policy: ControlPolicy, goal: torch.Tensor
+) -> Callable[[torch.Tensor], torch.Tensor]:
+    """``x ↦ π(obs(x, goal))`` before the action clamp: the function whose smoothness in the state is
+    regularized and which the primal PL update differentiates."""
+
+    def fn(x: torch.Tensor) -> torch.Tensor:
+        return policy.unclamped(observation_torch(task, x, goal))
+
+    return fn
+
+
+def bc_loss(task: Task, policy: ControlPolicy, X: torch.Tensor, U: torch.Tensor, G: torch.Tensor) -> float:
+    """``Q_BC`` per sample: ``mean_i ||π(x_i) − u_i||²`` over all points (no regularizer)."""
+    with torch.no_grad():
+        total = 0.0
+        for i in range(0, X.shape[0], 65536):
+            out = state_policy(task, policy, G[i : i + 65536])(X[i : i + 65536])
+            total += float((out - U[i : i + 65536]).pow(2).sum())
+    return total / X.shape[0]
+
+
+def fit_policy(
+    task: Task,
+    policy: ControlPolicy,
+    X: torch.Tensor,
+    U: torch.Tensor,
+    G: torch.Tensor,
+    cfg: FitConfig,
+    *,
+    generator: torch.Generator,
+    progress: bool = False,
+    desc: str = "policy",
+) -> dict[str, float]:
+    """Train ``policy`` in place on points ``X: (n, nx)`` with targets ``U: (n, nu)`` and goals ``G: (n, nq)``.
+
+    The normalizer is left as it is (the caller fits it once); only the network's weights move.
+
+    Returns:
+        ``{"loss": last epoch's mean BC loss, "reg": last epoch's mean regularizer, "q_bc": Q_BC after
+        the update (and averaging), "epochs": ...}``.
+
+    Raises:
+        NonFiniteLossError: when a mini-batch loss is NaN or inf.
+    """
+    if X.shape[0] == 0:
+        raise ValueError("the policy update got no training points (every trajectory was dropped).")
+    reg = cfg.regularizer()
+    net = policy.net
+    opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    n_avg = int(round(cfg.epochs * cfg.average_fraction))
+    averaged = AveragedModel(net) if n_avg > 0 else None
+    n = X.shape[0]
+    bar = tqdm(range(cfg.epochs), desc=desc, disable=not progress, leave=False, unit="epoch")
+    fit_sum = reg_sum = 0.0
+    for epoch in bar:
+        perm = torch.randperm(n, generator=generator)
+        fit_sum = reg_sum = 0.0
+        for start in range(0, n, cfg.batch_size):
+            idx = perm[start : start + cfg.batch_size]
+            x, u = X[idx], U[idx]
+            fn = state_policy(task, policy, G[idx])
+            out, r = reg.terms(fn, x, generator=generator)
+            fit = (out - u).pow(2).sum(1).mean()
+            loss = fit + cfg.alpha * r
+            if not torch.isfinite(loss):
+                raise NonFiniteLossError(
+                    f"the policy loss became {float(loss)} at epoch {epoch + 1} (BC {float(fit):.4g}, "
+                    f"regularizer {float(r):.4g}); lower lr or lr_adv, or set grad_clip."
+                )
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            if math.isfinite(cfg.grad_clip):
+                torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
+            opt.step()
+            fit_sum += float(fit.detach()) * len(idx)
+            reg_sum += float(r.detach()) * len(idx)
+        if averaged is not None and epoch >= cfg.epochs - n_avg:
+            averaged.update_parameters(net)
+        bar.set_postfix(bc=f"{fit_sum / n:.3g}", reg=f"{reg_sum / n:.3g}")
+    if averaged is not None and cfg.epochs > 0:
+        with torch.no_grad():
+            for p, q in zip(net.parameters(), averaged.module.parameters()):
+                p.copy_(q)
+    return {
+        "loss": fit_sum / n,
+        "reg": reg_sum / n,
+        "q_bc": bc_loss(task, policy, X, U, G),
+        "epochs": cfg.epochs,
+    }
+
+
+def to_points(task: Task, X: np.ndarray, U: np.ndarray, goals: np.ndarray, dtype=torch.float32):
+    """Flatten trajectories ``X (N, T+1, nx), U (N, T, nu), goals (N, nq)`` into training points
+    ``(N·T, nx), (N·T, nu), (N·T, nq)`` (the terminal state has no control and is left out)."""
+    N, T = U.shape[:2]
+    Xp = torch.as_tensor(X[:, :T].reshape(N * T, -1), dtype=dtype)
+    Up = torch.as_tensor(U.reshape(N * T, -1), dtype=dtype)
+    Gp = torch.as_tensor(np.repeat(goals, T, axis=0), dtype=dtype)
+    return Xp, Up, Gp
