@@ -132,7 +132,7 @@ def fit_policy(
     reg = cfg.regularizer()
     net = policy.net
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    n_avg = int(round(cfg.epochs * cfg.average_fraction))
+    n_avg = round(cfg.epochs * cfg.average_fraction)
     averaged = AveragedModel(net) if n_avg > 0 else None
     n = X.shape[0]
     bar = tqdm(range(cfg.epochs), desc=desc, disable=not progress, leave=False, unit="epoch")

@@ -1,1 +1,153 @@
-"""tasks layer (see DESIGN.md)."""
+"""What to control: the task registry (see DESIGN.md and docs/TASKS.md).
+
+``make_task(name)`` returns a frozen :class:`Task`; ``TASKS`` maps every registered name to its
+factory; ``describe_tasks()`` is the table printed by ``smoothpolicy tasks``. This package imports
+numpy and the standard library only.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+from smoothpolicy.tasks.base import ASSETS, Task, link_masses, rewrite_urdf
+
+__all__ = [
+    "ASSETS",
+    "IIWA_TORQUE_LIMITS",
+    "TASKS",
+    "Task",
+    "describe_tasks",
+    "link_masses",
+    "make_task",
+    "rewrite_urdf",
+]
+
+DT = 0.01
+
+# KUKA LBR iiwa 14 R820 joint torque limits (N m), axes A1..A7.
+IIWA_TORQUE_LIMITS = (320.0, 320.0, 176.0, 176.0, 110.0, 40.0, 40.0)
+# Nominal arm configuration (rad): elbow bent, wrist bent; joints 1, 3, 5, 7 at zero keep the
+# pitch joints 2, 4, 6 parallel, so the 3-DOF arm is planar.
+IIWA_NOMINAL = (0.0, 0.6, 0.0, -1.2, 0.0, 0.6, 0.0)
+# Goal half-widths (rad) around the nominal configuration; all goals stay inside the joint limits
+# (|q1|,|q3|,|q5| <= 2.97, |q2|,|q4|,|q6| <= 2.09, |q7| <= 3.05).
+IIWA_GOAL_HALFWIDTH = (1.0, 0.6, 1.0, 0.6, 1.0, 0.8, 1.0)
+IIWA_X0_HALFWIDTH = 0.1  # rad around the nominal configuration; initial velocity is zero
+
+# Cost weights per joint (see tasks/base.py for the cost convention).
+KUKA_RUNNING_Q = 1.0
+KUKA_RUNNING_V = 0.1
+KUKA_CONTROL = 1e-4
+KUKA_TERMINAL_Q = 1e4
+KUKA_TERMINAL_V = 1e3
+
+
+def _kuka(name: str, active: tuple[int, ...], T: int) -> Task:
+    joints = tuple(f"joint_{j}" for j in active)
+    locked = tuple((f"joint_{j}", 0.0) for j in range(1, 8) if j not in active)
+    nom = tuple(IIWA_NOMINAL[j - 1] for j in active)
+    n = len(active)
+    return Task(
+        name=name,
+        description=(
+            f"KUKA LBR iiwa 14, joint torque control of joints {','.join(map(str, active))}"
+            f" (others locked at 0) reaching a random goal configuration"
+        ),
+        robot_file="iiwa14.urdf",
+        joint_names=joints,
+        locked_joints=locked,
+        actuated=(True,) * n,
+        ee_frame="ee",
+        dt=DT,
+        T=T,
+        u_lb=tuple(-IIWA_TORQUE_LIMITS[j - 1] for j in active),
+        u_ub=tuple(IIWA_TORQUE_LIMITS[j - 1] for j in active),
+        state_weights=(KUKA_RUNNING_Q,) * n + (KUKA_RUNNING_V,) * n,
+        control_weights=(KUKA_CONTROL,) * n,
+        terminal_state_weights=(KUKA_TERMINAL_Q,) * n + (KUKA_TERMINAL_V,) * n,
+        x0_nominal=nom + (0.0,) * n,
+        x0_halfwidth=(IIWA_X0_HALFWIDTH,) * n + (0.0,) * n,
+        goal_nominal=nom,
+        goal_halfwidth=tuple(IIWA_GOAL_HALFWIDTH[j - 1] for j in active),
+        observation_kind="q_v_goal",
+    )
+
+
+def kuka3_reach() -> Task:
+    """Planar 3-DOF iiwa reach: joints 2, 4, 6 active, horizon 300 (VERONICA Appendix D.1)."""
+    return _kuka("kuka3-reach", (2, 4, 6), 300)
+
+
+def kuka5_reach() -> Task:
+    """5-DOF iiwa reach: joints 1, 2, 4, 5, 6 active, horizon 200 (the paper gives none; as 7-DOF)."""
+    return _kuka("kuka5-reach", (1, 2, 4, 5, 6), 200)
+
+
+def kuka7_reach() -> Task:
+    """7-DOF iiwa reach: all joints active, horizon 200 (VERONICA Appendix D.2)."""
+    return _kuka("kuka7-reach", (1, 2, 3, 4, 5, 6, 7), 200)
+
+
+CARTPOLE_FORCE_LIMIT = 20.0  # N
+
+
+def cartpole_swingup() -> Task:
+    """Cart-pole swing-up: force on the cart only, from hanging (theta = 0) to upright (theta = pi)."""
+    return Task(
+        name="cartpole-swingup",
+        description="cart-pole, horizontal force on the cart only, swing the pole from hanging to upright",
+        robot_file="cartpole.urdf",
+        joint_names=("slider", "hinge"),
+        locked_joints=(),
+        actuated=(True, False),
+        ee_frame="tip",
+        dt=DT,
+        T=300,
+        u_lb=(-CARTPOLE_FORCE_LIMIT,),
+        u_ub=(CARTPOLE_FORCE_LIMIT,),
+        # running: keep the cart near the origin, mildly damp velocities; the angle is scored at the end
+        state_weights=(0.1, 0.0, 0.01, 0.01),
+        control_weights=(1e-3,),
+        terminal_state_weights=(1e4, 1e4, 1e3, 1e3),
+        x0_nominal=(0.0, 0.0, 0.0, 0.0),
+        x0_halfwidth=(0.1, 0.1, 0.0, 0.0),
+        goal_nominal=(0.0, math.pi),
+        goal_halfwidth=(0.0, 0.0),
+        observation_kind="cartpole",
+    )
+
+
+TASKS: dict[str, Callable[[], Task]] = {
+    "cartpole-swingup": cartpole_swingup,
+    "kuka3-reach": kuka3_reach,
+    "kuka5-reach": kuka5_reach,
+    "kuka7-reach": kuka7_reach,
+}
+
+
+def make_task(name: str, *, mismatch: bool = False) -> Task:
+    """The registered task ``name``; with ``mismatch=True`` its model-mismatch variant.
+
+    Raises:
+        KeyError: ``name`` is not registered (the message lists the accepted names).
+    """
+    if name not in TASKS:
+        raise KeyError(f"task {name!r} is not registered; accepted: {', '.join(sorted(TASKS))}.")
+    task = TASKS[name]()
+    return task.mismatch_variant() if mismatch else task
+
+
+def describe_tasks() -> str:
+    """A printable table of the registered tasks."""
+    rows = [make_task(n).describe() for n in TASKS]
+    head = ("name", "nq", "nu", "obs", "T", "dt", "description")
+    cells = [
+        (str(r["name"]), str(r["nq"]), str(r["nu"]), str(r["obs_dim"]), str(r["T"]), f"{r['dt']:g}", str(r["description"]))
+        for r in rows
+    ]
+    widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(head)]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths)).rstrip()]
+    lines.append("  ".join("-" * w for w in widths))
+    lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in cells]
+    return "\n".join(lines)
