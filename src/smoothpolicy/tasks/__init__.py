@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from smoothpolicy.runio import UsageError
 from smoothpolicy.tasks.base import ASSETS, Task, link_masses, rewrite_urdf
 
 __all__ = [
@@ -106,8 +107,8 @@ def cartpole_swingup() -> Task:
         T=300,
         u_lb=(-CARTPOLE_FORCE_LIMIT,),
         u_ub=(CARTPOLE_FORCE_LIMIT,),
-        # running: keep the cart near the origin, mildly damp velocities; the angle is scored at the end
-        state_weights=(0.1, 0.0, 0.01, 0.01),
+        # running: mild goal tracking (cart position and angle), light velocity damping
+        state_weights=(0.1, 0.1, 0.01, 0.01),
         control_weights=(1e-3,),
         terminal_state_weights=(1e4, 1e4, 1e3, 1e3),
         x0_nominal=(0.0, 0.0, 0.0, 0.0),
@@ -130,10 +131,10 @@ def make_task(name: str, *, mismatch: bool = False) -> Task:
     """The registered task ``name``; with ``mismatch=True`` its model-mismatch variant.
 
     Raises:
-        KeyError: ``name`` is not registered (the message lists the accepted names).
+        UsageError: ``name`` is not registered (a ``ValueError``; the message lists the accepted names).
     """
     if name not in TASKS:
-        raise KeyError(f"task {name!r} is not registered; accepted: {', '.join(sorted(TASKS))}.")
+        raise UsageError(f"task {name!r} is not registered; accepted: {', '.join(sorted(TASKS))}.")
     task = TASKS[name]()
     return task.mismatch_variant() if mismatch else task
 
@@ -143,7 +144,15 @@ def describe_tasks() -> str:
     rows = [make_task(n).describe() for n in TASKS]
     head = ("name", "nq", "nu", "obs", "T", "dt", "description")
     cells = [
-        (str(r["name"]), str(r["nq"]), str(r["nu"]), str(r["obs_dim"]), str(r["T"]), f"{r['dt']:g}", str(r["description"]))
+        (
+            str(r["name"]),
+            str(r["nq"]),
+            str(r["nu"]),
+            str(r["obs_dim"]),
+            str(r["T"]),
+            f"{r['dt']:g}",
+            str(r["description"]),
+        )
         for r in rows
     ]
     widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(head)]
