@@ -47,8 +47,222 @@ def _cmd_tasks(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- SPaCIL: experts, demonstrations, GAIL/SPaCIL training, perturbation check -----------------------
+
+
+def _parse_sets(pairs: Sequence[str] | None) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for pair in pairs or []:
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            raise UsageError(f"--set {pair!r} must look like FIELD=VALUE (e.g. --set batch_size=2000).")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed", type=int, default=0, help="random seed (initialization, environments, noise)")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="FIELD=VALUE",
+        help="override a config field (repeatable; nested TRPO fields of train as trpo.FIELD)",
+    )
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def _add_expert(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "expert",
+        help="train a TRPO expert on a Gymnasium MuJoCo task",
+        formatter_class=_Formatter,
+        description="Train an expert with TRPO (as SPaCIL did) and save it as a run folder "
+        "(config.json, metrics.jsonl, tb/, checkpoint.pt, policy.pt = best evaluated policy).",
+    )
+    p.add_argument("--env", required=True, help="Gymnasium id, e.g. Hopper-v5")
+    p.add_argument("--steps", type=int, default=None, help="environment steps (default: the preset's)")
+    p.add_argument("--out", required=True, help="run folder to write")
+    p.add_argument("--preset", default="quick", choices=["quick", "paper"], help="TRPO settings")
+    _add_run_options(p)
+    p.set_defaults(func=_cmd_expert)
+
+
+def _cmd_expert(args: argparse.Namespace) -> int:
+    from smoothpolicy.algorithms.experts import train_expert
+
+    path = train_expert(
+        args.env,
+        args.out,
+        steps=args.steps,
+        preset=args.preset,
+        seed=args.seed,
+        overrides=_parse_sets(args.set),
+        resume=args.resume,
+        progress=not args.no_progress,
+    )
+    print(f"expert written to {path}")
+    return 0
+
+
+def _add_demos(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "demos",
+        help="record demonstrations of an expert run",
+        formatter_class=_Formatter,
+        description="Record episodes of an expert's mean action into a demonstration file (.npz with "
+        "observations, actions, returns, lengths, env id and versions, seed). Default episode counts "
+        "follow SPaCIL Table 3: Reacher 50, Hopper 6, Walker2d 10, HalfCheetah 6, Ant 15.",
+    )
+    p.add_argument("expert", help="expert run folder (from `smoothpolicy expert`)")
+    p.add_argument("--episodes", type=int, default=None, help="episodes (default: Table 3's count)")
+    p.add_argument("--out", required=True, help="demonstration file to write (.npz)")
+    p.add_argument("--seed", type=int, default=0, help="episode k starts from reset(seed + k)")
+    p.add_argument(
+        "--minari-id", default=None, help="also write a Minari dataset with this id (needs minari)"
+    )
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.set_defaults(func=_cmd_demos)
+
+
+def _cmd_demos(args: argparse.Namespace) -> int:
+    from smoothpolicy.algorithms.experts import export_minari, minari_available, record_demonstrations
+
+    demos = record_demonstrations(args.expert, args.episodes, seed=args.seed, progress=not args.no_progress)
+    demos.save(args.out)
+    print(
+        f"{demos.num_episodes} episodes ({len(demos.observations)} steps) of {demos.env_id} written to "
+        f"{args.out}; return {demos.returns.mean():.2f} ± {demos.returns.std():.2f}"
+    )
+    if args.minari_id:
+        if not minari_available():
+            raise UsageError("--minari-id needs the minari package, which is not installed.")
+        print(f"Minari dataset {export_minari(demos, args.minari_id)} written")
+    return 0
+
+
+def _add_train_imitation(tsub: argparse._SubParsersAction, name: str) -> None:
+    smooth = name == "spacil"
+    p = tsub.add_parser(
+        name,
+        help="SPaCIL: GAIL + policy and cost smoothness" if smooth else "GAIL with a TRPO generator",
+        formatter_class=_Formatter,
+        description=(
+            "Imitate demonstrations with "
+            + (
+                "SPaCIL (GAIL + λ1 policy smoothness + λ2 cost smoothness, λ per Table 3)"
+                if smooth
+                else "GAIL"
+            )
+            + ". Writes a run folder; policy.pt is the best policy on a separate evaluation environment "
+            "and eval-final.json its return over 100 episodes and J over 150 trajectories."
+        ),
+    )
+    p.add_argument("--env", required=True, help="Gymnasium id, e.g. Hopper-v5")
+    p.add_argument("--demos", required=True, help="demonstration file from `smoothpolicy demos`")
+    p.add_argument("--out", required=True, help="run folder to write")
+    p.add_argument("--preset", default="quick", choices=["quick", "paper"], help="hyperparameter preset")
+    p.add_argument("--iterations", type=int, default=None, help="override the preset's iterations")
+    p.add_argument(
+        "--batch-size", type=int, default=None, help="override the environment steps per iteration"
+    )
+    if smooth:
+        p.add_argument("--lambda1", type=float, default=None, help="policy smoothness (default: Table 3)")
+        p.add_argument("--lambda2", type=float, default=None, help="cost smoothness (default: Table 3)")
+    _add_run_options(p)
+    p.set_defaults(func=_cmd_train_imitation, smooth=smooth)
+
+
+def _cmd_train_imitation(args: argparse.Namespace) -> int:
+    from smoothpolicy.algorithms.gail import gail_preset, train
+    from smoothpolicy.algorithms.trpo import config_with_overrides
+    from smoothpolicy.sim.gym_utils import check_env_id
+
+    check_env_id(args.env)
+    cfg = gail_preset(args.preset, args.env, smooth=args.smooth, demos=args.demos, seed=args.seed)
+    sets = _parse_sets(args.set)
+    if args.iterations is not None:
+        sets["trpo.iterations"] = str(args.iterations)
+    if args.batch_size is not None:
+        sets["trpo.batch_size"] = str(args.batch_size)
+    for lam in ("lambda1", "lambda2"):
+        if getattr(args, lam, None) is not None:
+            sets[lam] = str(getattr(args, lam))
+    cfg = config_with_overrides(cfg, sets)
+    path = train(cfg, args.out, resume=args.resume, progress=not args.no_progress)
+    summary = path / "eval-final.json"
+    if summary.is_file():
+        print(summary.read_text().strip())
+    print(f"{cfg.algorithm} run written to {path}")
+    return 0
+
+
+# `smoothpolicy train <algorithm>`: each algorithm appends (name, add_fn); add_fn(train_subparsers, name)
+# builds `train <name>` and sets func.
+_TRAIN_COMMANDS: list[tuple[str, object]] = [
+    ("gail", _add_train_imitation),
+    ("spacil", _add_train_imitation),
+]
+
+
+def _add_train(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "train",
+        help="train a policy (one sub-command per algorithm)",
+        formatter_class=_Formatter,
+        description="Train a policy; `smoothpolicy train <algorithm> --help` lists each one's options.",
+    )
+    tsub = p.add_subparsers(dest="algorithm", metavar="ALGORITHM")
+    for name, add in _TRAIN_COMMANDS:
+        add(tsub, name)  # type: ignore[operator]
+    p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
+
+
+def _add_perturb_check(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "perturb-check",
+        help="validate J: return and J with noise on the policy's parameters",
+        formatter_class=_Formatter,
+        description="SPaCIL §6.2 / Table 4: add N(0, std²) noise to the policy's parameters and report "
+        "the mean-action return and J (Eq. 17) per noise level; writes RUN/eval-perturb.json.",
+    )
+    p.add_argument("run", help="run folder with policy.pt")
+    p.add_argument("--noise", default="0.001,0.01,0.05,0.1", help="comma-separated noise standard deviations")
+    p.add_argument("--episodes", type=int, default=20, help="episodes per level for the return")
+    p.add_argument("--j-trajectories", type=int, default=20, help="trajectories per level for J")
+    p.add_argument("--seed", type=int, default=0, help="seed of the noise and the episodes")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.set_defaults(func=_cmd_perturb_check)
+
+
+def _cmd_perturb_check(args: argparse.Namespace) -> int:
+    from smoothpolicy.algorithms.experts import perturb_check
+
+    try:
+        levels = [float(v) for v in args.noise.split(",") if v.strip()]
+    except ValueError as exc:
+        raise UsageError(f"--noise {args.noise!r} must be comma-separated numbers, e.g. 0.001,0.01.") from exc
+    if not levels or any(v < 0 for v in levels):
+        raise UsageError(f"--noise {args.noise!r} must list non-negative standard deviations.")
+    if args.episodes < 1 or args.j_trajectories < 1:
+        raise UsageError("--episodes and --j-trajectories must be positive integers.")
+    rows = perturb_check(
+        args.run,
+        levels,
+        episodes=args.episodes,
+        j_trajectories=args.j_trajectories,
+        seed=args.seed,
+        progress=not args.no_progress,
+    )
+    print(f"{'noise std':>10} {'return':>18} {'J':>12}")
+    for r in rows:
+        print(f"{r['noise_std']:>10g} {r['return_mean']:>10.2f} ± {r['return_std']:<7.2f} {r['J']:>12.4g}")
+    return 0
+
+
 # Sub-commands are registered here in the order `--help` lists them.
 _COMMANDS = [_add_tasks]
+_COMMANDS += [_add_expert, _add_demos, _add_train, _add_perturb_check]
 
 
 def build_parser() -> argparse.ArgumentParser:

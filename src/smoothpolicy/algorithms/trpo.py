@@ -486,12 +486,23 @@ def rng_from_json(text: str) -> np.random.Generator:
     return rng
 
 
+def _without_iterations(cfg_json: dict[str, Any]) -> dict[str, Any]:
+    """``config.json`` content without the iteration count (a resumed run may be extended)."""
+    out = json.loads(json.dumps(cfg_json))
+    cfg = out.get("config", {})
+    cfg.pop("iterations", None)
+    if isinstance(cfg.get("trpo"), dict):
+        cfg["trpo"].pop("iterations", None)
+    return out
+
+
 class RunFolder:
     """A training run's folder: ``config.json``, ``metrics.jsonl``, ``tb/``, ``checkpoint.pt``,
     ``policy.pt`` (the best evaluated policy), ``policy-last.pt``.
 
     ``resume=False`` refuses a folder that already holds a run; ``resume=True`` requires one whose
-    ``config.json`` matches ``config`` and truncates ``metrics.jsonl`` to the checkpoint's iteration.
+    ``config.json`` matches ``config`` (except ``iterations``, so a run can be extended) and truncates
+    ``metrics.jsonl`` to the checkpoint's iteration.
     """
 
     def __init__(self, path: str | Path, config: Any, algorithm: str, *, resume: bool):
@@ -505,7 +516,7 @@ class RunFolder:
                 raise UsageError(f"--resume: {str(self.path)!r} holds no checkpoint.pt to resume from.")
             saved = json.loads(cfg_file.read_text()) if cfg_file.is_file() else None
             now = json.loads(json.dumps(self.config_json, default=list))
-            if saved is not None and saved != now:
+            if saved is not None and _without_iterations(saved) != _without_iterations(now):
                 changed = sorted(
                     k for k in now["config"] if saved.get("config", {}).get(k) != now["config"][k]
                 )

@@ -1,0 +1,191 @@
+"""Experts and demonstrations for imitation: train a TRPO expert, record its demonstrations, and the
+policy-parameter perturbation check of SPaCIL §6.2 (Table 4).
+
+Nothing is downloaded: experts are trained here with :func:`smoothpolicy.algorithms.trpo.train`.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from smoothpolicy.runio import UsageError, atomic_write_json
+
+# SPaCIL Table 3: number of expert trajectories per environment.
+DEFAULT_DEMO_EPISODES = {"Reacher": 50, "Hopper": 6, "Walker2d": 10, "HalfCheetah": 6, "Ant": 15}
+
+
+def default_demo_episodes(env_id: str) -> int:
+    """Table 3's expert-trajectory count of ``env_id`` (10 for environments the paper did not use)."""
+    return DEFAULT_DEMO_EPISODES.get(env_id.split("-")[0], 10)
+
+
+def train_expert(
+    env_id: str,
+    out: str | Path,
+    *,
+    steps: int | None = None,
+    preset: str = "quick",
+    seed: int = 0,
+    overrides: dict[str, str] | None = None,
+    resume: bool = False,
+    progress: bool = True,
+) -> Path:
+    """Train a TRPO expert on ``env_id`` for ``steps`` environment steps (rounded up to whole
+    iterations; default: the preset's) into the run folder ``out``."""
+    from smoothpolicy.algorithms.trpo import config_with_overrides, train, trpo_preset
+    from smoothpolicy.sim.gym_utils import check_env_id
+
+    check_env_id(env_id)
+    cfg = trpo_preset(preset, env_id, seed=seed)
+    if steps is not None:
+        if int(steps) < 1:
+            raise UsageError(f"--steps must be a positive integer, got {steps!r}.")
+        cfg = replace(cfg, iterations=max(1, math.ceil(int(steps) / cfg.batch_size)))
+    cfg = config_with_overrides(cfg, overrides or {})
+    return train(cfg, out, resume=resume, progress=progress)
+
+
+def run_env_id(run_dir: str | Path) -> str:
+    """The environment id of a run folder (from ``config.json``, else the policy's metadata)."""
+    run_dir = Path(run_dir)
+    cfg_file = run_dir / "config.json"
+    if cfg_file.is_file():
+        cfg = json.loads(cfg_file.read_text()).get("config", {})
+        env_id = cfg.get("env_id") or cfg.get("trpo", {}).get("env_id")
+        if env_id:
+            return str(env_id)
+    from smoothpolicy.policies import load_policy
+
+    env_id = load_policy(run_dir).spec.extra.get("env_id")
+    if not env_id:
+        raise UsageError(f"run folder {str(run_dir)!r} does not say which environment it was trained on.")
+    return str(env_id)
+
+
+def load_run_policy(run_dir: str | Path):
+    """``policy.pt`` of a run folder; a missing folder or file is a :class:`UsageError`."""
+    from smoothpolicy.policies import GaussianMLP, load_policy
+
+    run_dir = Path(run_dir)
+    if not run_dir.exists():
+        raise UsageError(f"run folder {str(run_dir)!r} does not exist.")
+    try:
+        policy = load_policy(run_dir)
+    except (FileNotFoundError, ValueError) as exc:
+        raise UsageError(str(exc)) from exc
+    if not isinstance(policy.net, GaussianMLP):
+        raise UsageError(
+            f"run folder {str(run_dir)!r} holds a {policy.spec.kind} policy; expected a Gaussian one."
+        )
+    return policy
+
+
+def record_demonstrations(
+    expert_dir: str | Path, episodes: int | None = None, *, seed: int = 0, progress: bool = True
+):
+    """Record ``episodes`` episodes of the expert's mean action (its best policy, ``policy.pt``).
+
+    Returns a :class:`~smoothpolicy.datasets.DemonstrationDataset` (episode ``k`` reset with ``seed + k``).
+    """
+    import gymnasium
+    import mujoco
+
+    from smoothpolicy.datasets import DemonstrationDataset
+    from smoothpolicy.sim.gym_utils import check_env_id, run_episodes
+
+    policy = load_run_policy(expert_dir)
+    env_id = check_env_id(run_env_id(expert_dir))
+    n = default_demo_episodes(env_id) if episodes is None else int(episodes)
+    if n < 1:
+        raise UsageError(f"--episodes must be a positive integer, got {episodes!r}.")
+    ep = run_episodes(lambda o: policy(o), env_id, n, seed, progress=progress)
+    return DemonstrationDataset(
+        observations=np.concatenate(ep.obs).astype(np.float32),
+        actions=np.concatenate(ep.act).astype(np.float32),
+        returns=ep.returns,
+        lengths=ep.lengths,
+        env_id=env_id,
+        env_version={"gymnasium": gymnasium.__version__, "mujoco": mujoco.__version__},
+        seed=int(seed),
+        source=str(Path(expert_dir).resolve()),
+    )
+
+
+def minari_available() -> bool:
+    """Whether the optional ``minari`` package is importable."""
+    try:
+        import minari  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def export_minari(demos, dataset_id: str) -> str:  # pragma: no cover - minari is not installed here
+    """Write ``demos`` as a local Minari dataset ``dataset_id`` (only when minari is installed).
+
+    The episodes are replayed from their recorded seeds and actions through ``minari.DataCollector``.
+    """
+    import gymnasium as gym
+    import minari
+
+    env = minari.DataCollector(gym.make(demos.env_id))
+    for k, (_obs, act) in enumerate(demos.episodes()):
+        env.reset(seed=int(demos.seed) + k)
+        for a in act:
+            env.step(a)
+    env.create_dataset(dataset_id=dataset_id, algorithm_name="smoothpolicy-trpo-expert")
+    return dataset_id
+
+
+def perturb_parameters(policy, std: float, generator: torch.Generator):
+    """A copy of ``policy`` with ``N(0, std²)`` noise added to every parameter of its mean network
+    (SPaCIL §6.2); the log-std and the normalizer are unchanged."""
+    noisy = copy.deepcopy(policy)
+    with torch.no_grad():
+        for p in noisy.net.mean_net.parameters():
+            p.add_(torch.randn(p.shape, generator=generator) * float(std))
+    return noisy
+
+
+def perturb_check(
+    run_dir: str | Path,
+    noise_levels: list[float],
+    *,
+    episodes: int = 20,
+    j_trajectories: int = 20,
+    seed: int = 0,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Return and J of the run's policy with Gaussian noise of each standard deviation in
+    ``noise_levels`` added to its parameters (0 is always included first); writes
+    ``eval-perturb.json`` in the run folder."""
+    from smoothpolicy.algorithms.gail import GAILConfig, evaluate_policy
+
+    policy = load_run_policy(run_dir)
+    env_id = run_env_id(run_dir)
+    levels = [0.0] + [float(v) for v in noise_levels if float(v) != 0.0]
+    cfg = GAILConfig()
+    rows = []
+    for level in levels:
+        gen = torch.Generator().manual_seed(seed)
+        noisy = perturb_parameters(policy, level, gen) if level > 0 else policy
+        res = evaluate_policy(
+            noisy,
+            env_id,
+            episodes=episodes,
+            j_trajectories=j_trajectories,
+            seed=seed,
+            cfg=cfg,
+            progress=progress,
+        )
+        rows.append({"noise_std": level, **res})
+    atomic_write_json(Path(run_dir) / "eval-perturb.json", {"env_id": env_id, "seed": seed, "rows": rows})
+    return rows

@@ -1,0 +1,582 @@
+"""GAIL with a TRPO generator, and SPaCIL = GAIL + policy smoothness + cost smoothness.
+
+One iteration (SPaCIL Algorithm 2):
+
+1. sample ``batch_size`` transitions with the current Gaussian policy; the reward of a transition is
+   ``r = −c(s, a) = −log D(s, a)`` where ``D`` is the discriminator's probability that ``(s, a)`` came
+   from the agent (Eq. 3); ``r = softplus(−logit) > 0``;
+2. policy step: TRPO (Eq. 2) on the GAE advantages of that reward, with ``λ1 · R^π`` subtracted from
+   the surrogate (Eq. 13): ``R^π = mean_s D_J(π_θ(·|s), π_θ(·|s̃))``, Jeffrey's divergence between the
+   Gaussians at ``s`` and at the worst-case ``s̃ ∈ B(s, ε)`` (found by PGD at ``θ_k``; σ fixed at
+   ``policy_sigma`` = 1 for the regularizer, so ``D_J = ||μ(s) − μ(s̃)||² / (2σ²)``);
+3. cost step: ``disc_updates`` Adam steps on the logistic loss of Eq. 3 (agent label 1, expert label 0)
+   plus ``λ2 · R^c`` (Eq. 15): ``R^c = mean |c(s̃, a) − c(s, a)|`` at the worst-case ``s̃ ∈ B(s, ε)`` over
+   mixed pairs ``(s, a) = ζ (s_E, a_E) + (1 − ζ)(s_π, a_π)``, ``ζ ~ U[0, 1)`` per pair.
+
+GAIL is ``λ1 = λ2 = 0`` (the regularizers are then skipped, so no work and no random draws are spent
+on them). The ε-balls live in the networks' normalized input spaces: the policy's running normalizer
+for R^π and J, the discriminator's fixed (expert-statistics) normalizer for R^c.
+
+Randomness: ``seed`` drives initialization, action noise and minibatch order; a second generator
+(``seed + 1``) drives everything the regularizers draw (PGD starts, ζ, subsampling), so switching a
+regularizer on changes no other random stream.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from smoothpolicy.algorithms.trpo import (
+    RunFolder,
+    TRPOConfig,
+    _snapshot,
+    build_actor_critic,
+    fit_value,
+    gae,
+    paper_init_,
+    sample_actions,
+    trpo_preset,
+    trpo_step,
+)
+from smoothpolicy.policies import MLP, ControlPolicy, GaussianMLP, load_policy_file, save_policy
+from smoothpolicy.runio import UsageError, atomic_write_json
+
+RewardKind = Literal["positive", "logit"]
+
+# SPaCIL Table 3: λ1, λ2 and the number of expert trajectories per environment.
+TABLE3 = {
+    "Reacher": {"lambda1": 0.01, "lambda2": 0.001, "episodes": 50},
+    "Hopper": {"lambda1": 0.001, "lambda2": 0.001, "episodes": 6},
+    "Walker2d": {"lambda1": 0.001, "lambda2": 0.001, "episodes": 10},
+    "HalfCheetah": {"lambda1": 0.01, "lambda2": 0.001, "episodes": 6},
+    "Ant": {"lambda1": 0.001, "lambda2": 0.001, "episodes": 15},
+}
+
+
+def table3(env_id: str) -> dict[str, float]:
+    """SPaCIL Table 3 row of ``env_id`` (falls back to Hopper's values for other environments)."""
+    return TABLE3.get(env_id.split("-")[0], TABLE3["Hopper"])
+
+
+@dataclass(frozen=True)
+class GAILConfig:
+    """GAIL / SPaCIL hyperparameters (SPaCIL Appendix B.1, B.3, Table 3).
+
+    Attributes:
+        trpo: the generator's TRPO settings (environment, seed, batch, iterations, networks, ...).
+        demos: path of the demonstration file (``smoothpolicy demos``).
+        lambda1: policy-smoothness strength λ1 (Eq. 13); 0 for GAIL.
+        lambda2: cost-smoothness strength λ2 (Eq. 15); 0 for GAIL.
+        eps: radius ε of the perturbation ball (paper: 0.01).
+        pgd_step: PGD ascent step ν (paper: 0.02).
+        pgd_steps: PGD steps of the regularizers (not given in the paper).
+        pgd_init_std: standard deviation of the PGD start δ⁰ (per coordinate).
+        policy_sigma: the fixed σ of the Gaussians in the policy regularizer (paper: 1).
+        reg_batch: states used by each regularizer per iteration (0: all of the batch; else a random
+            subset of this size).
+        reward: ``positive``: r = −log D_agent = softplus(−logit) (> 0; used here, see docs/SPACIL.md);
+            ``logit``: r = log D_E − log D_agent = −logit.
+        disc_hidden: hidden widths of the discriminator (paper: 100, 100).
+        disc_lr: Adam learning rate of the discriminator (paper: 0.01).
+        disc_updates: full-batch Adam steps of the discriminator per iteration.
+        final_eval_episodes: episodes of the final evaluation of the best policy (paper: 100).
+        j_trajectories: trajectories (stochastic actions) over which J is measured (paper: 150).
+        j_steps: PGD steps of the J estimate.
+    """
+
+    trpo: TRPOConfig = field(default_factory=TRPOConfig)
+    demos: str = ""
+    lambda1: float = 0.0
+    lambda2: float = 0.0
+    eps: float = 0.01
+    pgd_step: float = 0.02
+    pgd_steps: int = 3
+    pgd_init_std: float = 0.003
+    policy_sigma: float = 1.0
+    reg_batch: int = 0
+    reward: RewardKind = "positive"
+    disc_hidden: tuple[int, ...] = (100, 100)
+    disc_lr: float = 0.01
+    disc_updates: int = 1
+    final_eval_episodes: int = 100
+    j_trajectories: int = 150
+    j_steps: int = 10
+
+    def __post_init__(self) -> None:
+        for name in ("lambda1", "lambda2", "pgd_step", "pgd_init_std", "reg_batch"):
+            if float(getattr(self, name)) < 0:
+                raise UsageError(f"{name} must be non-negative, got {getattr(self, name)!r}.")
+        for name in ("eps", "policy_sigma", "disc_lr"):
+            if not float(getattr(self, name)) > 0:
+                raise UsageError(f"{name} must be positive, got {getattr(self, name)!r}.")
+        for name in ("pgd_steps", "disc_updates", "final_eval_episodes", "j_trajectories", "j_steps"):
+            if int(getattr(self, name)) < 0:
+                raise UsageError(f"{name} must be a non-negative integer, got {getattr(self, name)!r}.")
+        if self.reward not in ("positive", "logit"):
+            raise UsageError(f"reward must be 'positive' or 'logit', got {self.reward!r}.")
+
+    @property
+    def algorithm(self) -> str:
+        return "spacil" if (self.lambda1 > 0 or self.lambda2 > 0) else "gail"
+
+
+PRESETS = ("quick", "paper")
+
+
+def gail_preset(
+    name: str, env_id: str, *, smooth: bool, demos: str = "", seed: int = 0, **overrides: Any
+) -> GAILConfig:
+    """``paper``: TRPO of Appendix B.2 (batch 50000, 500 iterations; Reacher 5000 and 200), λ of Table 3.
+    ``quick``: batch 5000, γ 0.99 (2-core laptop; a Hopper run of 100 iterations is ~15–25 minutes).
+
+    ``smooth=False`` gives GAIL (λ1 = λ2 = 0); everything else is shared.
+    """
+    if name not in PRESETS:
+        raise UsageError(f"--preset must be one of {', '.join(PRESETS)}, got {name!r}.")
+    lam = table3(env_id)
+    trpo = trpo_preset(name, env_id, seed=seed)
+    if name == "quick":
+        trpo = replace(trpo, iterations=60 if env_id.startswith("Reacher") else 100, eval_episodes=5)
+    base: dict[str, Any] = {
+        "trpo": trpo,
+        "demos": demos,
+        "lambda1": lam["lambda1"] if smooth else 0.0,
+        "lambda2": lam["lambda2"] if smooth else 0.0,
+    }
+    return GAILConfig(**{**base, **overrides})
+
+
+# --------------------------------------------------------------------------------------------------
+# Discriminator and the cost
+# --------------------------------------------------------------------------------------------------
+
+
+class Discriminator(nn.Module):
+    """``(obs, act) -> logit`` of "this pair came from the agent" (Eq. 3); ``D = sigmoid(logit)``.
+
+    Observations are standardized with fixed statistics (those of the expert demonstrations), held as
+    buffers. ``forward(obs: (n, obs_dim), act: (n, act_dim)) -> (n,)``; :meth:`logit_normalized` takes
+    the already-standardized observation (the space of the cost-smoothness ε-ball).
+    """
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden, activation: str, obs_mean, obs_std):
+        super().__init__()
+        self.net = MLP(obs_dim + act_dim, 1, hidden, activation)
+        self.register_buffer("obs_mean", torch.as_tensor(obs_mean, dtype=torch.float32).clone())
+        self.register_buffer("obs_std", torch.as_tensor(obs_std, dtype=torch.float32).clone())
+
+    def normalize(self, obs: torch.Tensor) -> torch.Tensor:
+        return (obs - self.obs_mean) / self.obs_std
+
+    def logit_normalized(self, obs_n: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([obs_n, act], dim=-1)).squeeze(-1)
+
+    def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        return self.logit_normalized(self.normalize(obs), act)
+
+
+def cost_from_logit(logit: torch.Tensor) -> torch.Tensor:
+    """The cost ``c = log D = log sigmoid(logit)`` (SPaCIL Eq. 3, B.1): ``(n,) -> (n,)``."""
+    return F.logsigmoid(logit)
+
+
+def reward_from_logit(logit: torch.Tensor, kind: RewardKind) -> torch.Tensor:
+    """The generator's reward: ``positive`` ``−c = softplus(−logit)``; ``logit`` ``−logit``."""
+    return F.softplus(-logit) if kind == "positive" else -logit
+
+
+def discriminator_loss(disc: Discriminator, agent_obs, agent_act, expert_obs, expert_act) -> torch.Tensor:
+    """Negative of Eq. 3's objective: ``BCE(D(agent), 1) + BCE(D(expert), 0)``, each a batch mean."""
+    la = disc(agent_obs, agent_act)
+    le = disc(expert_obs, expert_act)
+    return F.binary_cross_entropy_with_logits(la, torch.ones_like(la)) + F.binary_cross_entropy_with_logits(
+        le, torch.zeros_like(le)
+    )
+
+
+def mixed_pairs(
+    agent_obs_n: torch.Tensor,
+    agent_act: torch.Tensor,
+    expert_obs_n: torch.Tensor,
+    expert_act: torch.Tensor,
+    n: int,
+    generator: torch.Generator,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``n`` mixed pairs ``ζ (s_E, a_E) + (1 − ζ)(s_π, a_π)``, ``ζ ~ U[0, 1)`` per pair, from random
+    agent and expert rows (SPaCIL §4.2): ``-> (n, obs_dim), (n, act_dim)``."""
+    ia = torch.randint(agent_obs_n.shape[0], (n,), generator=generator)
+    ie = torch.randint(expert_obs_n.shape[0], (n,), generator=generator)
+    zeta = torch.rand((n, 1), generator=generator)
+    obs = zeta * expert_obs_n[ie] + (1 - zeta) * agent_obs_n[ia]
+    act = zeta * expert_act[ie] + (1 - zeta) * agent_act[ia]
+    return obs, act
+
+
+def cost_smoothness(
+    disc: Discriminator, obs_n: torch.Tensor, act: torch.Tensor, cfg: GAILConfig, generator: torch.Generator
+) -> torch.Tensor:
+    """``R^c`` (Eq. 14): ``mean |c(s̃, a) − c(s, a)|`` at the PGD worst case ``s̃ ∈ B(s, ε)`` (a fixed)."""
+    from smoothpolicy.smoothness import SmoothnessRegularizer
+
+    reg = SmoothnessRegularizer(
+        "ar",
+        eps=cfg.eps,
+        steps=cfg.pgd_steps,
+        step_size=cfg.pgd_step,
+        init_std=cfg.pgd_init_std,
+        divergence="abs",
+    )
+    return reg(lambda s: cost_from_logit(disc.logit_normalized(s, act)), obs_n, generator)
+
+
+def policy_smoothness_term(
+    net: GaussianMLP, feats: torch.Tensor, cfg: GAILConfig, generator: torch.Generator
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The worst-case perturbations of ``feats: (m, obs_dim)`` for ``R^π`` (Eq. 12), found at the current
+    parameters: ``-> (feats, δ)``; ``R^π(θ) = mean D_J(N(μ_θ(s), σ²), N(μ_θ(s + δ), σ²))``."""
+    from smoothpolicy.smoothness import worst_case_perturbation
+
+    delta = worst_case_perturbation(
+        net,
+        feats,
+        eps=cfg.eps,
+        steps=cfg.pgd_steps,
+        step_size=cfg.pgd_step,
+        init_std=cfg.pgd_init_std,
+        divergence="jeffreys",
+        sigma=cfg.policy_sigma,
+        generator=generator,
+    )
+    return feats, delta
+
+
+def policy_smoothness(
+    net: GaussianMLP, feats: torch.Tensor, delta: torch.Tensor, sigma: float
+) -> torch.Tensor:
+    """``R^π`` at fixed ``δ``: ``mean_s D_J(N(μ(s), σ²) || N(μ(s + δ), σ²))`` (differentiable in θ)."""
+    from smoothpolicy.smoothness import jeffreys
+
+    return jeffreys(net(feats), net(feats + delta), sigma).mean()
+
+
+def _subsample(n: int, m: int, generator: torch.Generator) -> torch.Tensor | None:
+    return None if m <= 0 or m >= n else torch.randperm(n, generator=generator)[:m]
+
+
+# --------------------------------------------------------------------------------------------------
+# Evaluation
+# --------------------------------------------------------------------------------------------------
+
+
+def measure_j(
+    policy: ControlPolicy, states: np.ndarray, cfg: GAILConfig, generator: torch.Generator
+) -> float:
+    """J (Eq. 17) of the mean network at ``states: (n, obs_dim)`` (raw), in the normalized input space."""
+    from smoothpolicy.smoothness import smoothness_metric
+
+    with torch.no_grad():
+        feats = policy.features(torch.as_tensor(states, dtype=torch.float32))
+    return smoothness_metric(
+        policy.net, feats, eps=cfg.eps, steps=cfg.j_steps, step_size=cfg.pgd_step, generator=generator
+    )
+
+
+def evaluate_policy(
+    policy: ControlPolicy,
+    env_id: str,
+    *,
+    episodes: int,
+    j_trajectories: int,
+    seed: int,
+    cfg: GAILConfig,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """The paper's evaluation: return of the mean action over ``episodes`` episodes and J over
+    ``j_trajectories`` trajectories of the stochastic policy (``a ~ π``), each seeded from ``seed``."""
+    from smoothpolicy.sim.gym_utils import run_episodes
+
+    net = policy.net
+    assert isinstance(net, GaussianMLP)
+    out: dict[str, Any] = {}
+    ep = run_episodes(lambda o: policy(o), env_id, episodes, seed, progress=progress)
+    out.update(
+        return_mean=float(ep.returns.mean()),
+        return_std=float(ep.returns.std()),
+        length_mean=float(ep.lengths.mean()),
+        episodes=int(episodes),
+    )
+    if j_trajectories > 0:
+        gen = torch.Generator().manual_seed(seed + 1)
+        traj = run_episodes(
+            lambda o: policy.unclamped(o),
+            env_id,
+            j_trajectories,
+            seed + 500_000,
+            noise_std=net.std().detach(),
+            generator=gen,
+            progress=progress,
+        )
+        states = np.concatenate(traj.obs)
+        out.update(
+            J=measure_j(policy, states, cfg, gen), j_trajectories=int(j_trajectories), j_states=len(states)
+        )
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# Training
+# --------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class GAILRecord:
+    """One iteration of :func:`train` (a line of metrics.jsonl)."""
+
+    iteration: int
+    env_steps: int
+    episodes: int
+    train_return: float
+    train_length: float
+    eval_return: float
+    best_eval_return: float
+    gail_reward: float
+    disc_loss: float
+    disc_acc_agent: float
+    disc_acc_expert: float
+    policy_reg: float
+    cost_reg: float
+    surrogate_before: float
+    surrogate_after: float
+    kl: float
+    step_fraction: float
+    value_loss: float
+    policy_std: float
+    sample_seconds: float
+    update_seconds: float
+    steps_per_second: float
+
+
+def load_demonstrations(cfg: GAILConfig):
+    """The demonstration file of ``cfg``, checked against the environment (raises :class:`UsageError`)."""
+    from smoothpolicy.datasets import DemonstrationDataset
+
+    if not cfg.demos:
+        raise UsageError("--demos is required: give a demonstration file written by `smoothpolicy demos`.")
+    demos = DemonstrationDataset.load(cfg.demos)
+    if demos.env_id != cfg.trpo.env_id:
+        raise UsageError(
+            f"--demos {cfg.demos!r} holds {demos.env_id!r} demonstrations but --env is {cfg.trpo.env_id!r}."
+        )
+    return demos
+
+
+def train(cfg: GAILConfig, out: str | Path, *, resume: bool = False, progress: bool = True) -> Path:
+    """Train GAIL (λ1 = λ2 = 0) or SPaCIL on the demonstrations ``cfg.demos``; write the run folder ``out``.
+
+    ``policy.pt`` is the policy with the best mean-action return on the separate evaluation environment;
+    at the end it is evaluated as in the paper into ``eval-final.json``. The environment's own reward is
+    logged but never used for learning.
+    """
+    from tqdm import tqdm
+
+    from smoothpolicy.sim.gym_utils import VecSampler, env_info
+
+    tc = cfg.trpo
+    demos = load_demonstrations(cfg)
+    info = env_info(tc.env_id)
+    if (demos.obs_dim, demos.act_dim) != (info.obs_dim, info.act_dim):
+        raise UsageError(
+            f"--demos {cfg.demos!r} has obs/act sizes {demos.obs_dim}/{demos.act_dim}, but {tc.env_id} has "
+            f"{info.obs_dim}/{info.act_dim}."
+        )
+    run = RunFolder(out, cfg, cfg.algorithm, resume=resume)
+    gen = torch.Generator().manual_seed(tc.seed)
+    reg_gen = torch.Generator().manual_seed(tc.seed + 1)
+    meta = {"algorithm": cfg.algorithm, "env_id": tc.env_id, "gymnasium": info.gymnasium_version}
+    policy, value = build_actor_critic(tc, info.obs_dim, info.act_dim, info.act_low, info.act_high, gen, meta)
+    net = policy.net
+    assert isinstance(net, GaussianMLP)
+    expert_obs = torch.as_tensor(demos.observations, dtype=torch.float32)
+    expert_act = torch.as_tensor(demos.actions, dtype=torch.float32)
+    disc = Discriminator(
+        info.obs_dim,
+        info.act_dim,
+        cfg.disc_hidden,
+        tc.activation,
+        expert_obs.mean(0),
+        expert_obs.std(0).clamp_min(1e-3),
+    )
+    paper_init_(disc.net, gen)
+    value_opt = torch.optim.Adam(value.parameters(), lr=tc.value_lr)
+    disc_opt = torch.optim.Adam(disc.parameters(), lr=cfg.disc_lr)
+    start, best_eval, env_steps = 0, -math.inf, 0
+    if resume:
+        state = run.load_checkpoint()
+        for module, key in ((policy, "policy"), (value, "value"), (disc, "disc")):
+            module.load_state_dict(state[key])
+        value_opt.load_state_dict(state["value_opt"])
+        disc_opt.load_state_dict(state["disc_opt"])
+        gen.set_state(state["generator"])
+        reg_gen.set_state(state["reg_generator"])
+        start, best_eval, env_steps = (
+            int(state["iteration"]),
+            float(state["best_eval"]),
+            int(state["env_steps"]),
+        )
+    sampler = VecSampler(tc.env_id, tc.num_envs, seed=tc.seed * 100_003 + start * 1_009)
+    act_fn = sample_actions(policy, gen)
+    expert_obs_n = disc.normalize(expert_obs)
+    bar = tqdm(range(start, tc.iterations), desc=f"{cfg.algorithm} {tc.env_id}", disable=not progress)
+    try:
+        for it in bar:
+            t0 = time.perf_counter()
+            batch = sampler.sample(act_fn, tc.batch_size)
+            t1 = time.perf_counter()
+            if policy.normalizer is not None:
+                policy.normalizer.update(torch.as_tensor(batch.obs))
+            obs = torch.as_tensor(batch.obs, dtype=torch.float32)
+            act_env = torch.as_tensor(batch.act_env, dtype=torch.float32)
+            # 1. the reward of the current cost (discriminator)
+            with torch.no_grad():
+                reward = reward_from_logit(disc(obs, act_env), cfg.reward).double().numpy()
+                feats = policy.features(obs)
+                next_feats = policy.features(torch.as_tensor(batch.next_obs, dtype=torch.float32))
+                v = value(feats).squeeze(-1).double().numpy()
+                v_next = value(next_feats).squeeze(-1).double().numpy()
+            adv, target = gae(reward, v, v_next, batch.terminated, batch.end, tc.gamma, tc.gae_lambda)
+            adv_t = torch.as_tensor(adv, dtype=torch.float32)
+            if tc.normalize_advantage:
+                adv_t = (adv_t - adv_t.mean()) / (adv_t.std() + 1e-8)
+            # 2. smooth policy update (Eq. 13)
+            extra_loss = None
+            if cfg.lambda1 > 0:
+                idx = _subsample(feats.shape[0], cfg.reg_batch, reg_gen)
+                reg_x, reg_delta = policy_smoothness_term(
+                    net, feats if idx is None else feats[idx], cfg, reg_gen
+                )
+
+                def extra_loss(n: GaussianMLP, _f: torch.Tensor, x=reg_x, d=reg_delta) -> torch.Tensor:
+                    return cfg.lambda1 * policy_smoothness(n, x, d, cfg.policy_sigma)
+
+            step = trpo_step(
+                net,
+                feats,
+                torch.as_tensor(batch.act, dtype=torch.float32),
+                adv_t,
+                max_kl=tc.max_kl,
+                damping=tc.damping,
+                cg_iters=tc.cg_iters,
+                line_search_steps=tc.line_search_steps,
+                line_search_shrink=tc.line_search_shrink,
+                extra_loss=extra_loss,
+            )
+            value_loss = fit_value(
+                value,
+                value_opt,
+                feats,
+                torch.as_tensor(target, dtype=torch.float32),
+                epochs=tc.value_epochs,
+                minibatch=tc.value_minibatch,
+                generator=gen,
+            )
+            # 3. smooth cost update (Eq. 15)
+            disc_loss, cost_reg = math.nan, 0.0
+            obs_n = disc.normalize(obs)
+            for _ in range(cfg.disc_updates):
+                loss = discriminator_loss(disc, obs, act_env, expert_obs, expert_act)
+                disc_loss = float(loss.detach())
+                if cfg.lambda2 > 0:
+                    n_mix = cfg.reg_batch if cfg.reg_batch > 0 else max(expert_obs.shape[0], obs.shape[0])
+                    mix_obs, mix_act = mixed_pairs(obs_n, act_env, expert_obs_n, expert_act, n_mix, reg_gen)
+                    r_c = cost_smoothness(disc, mix_obs, mix_act, cfg, reg_gen)
+                    cost_reg = float(r_c.detach())
+                    loss = loss + cfg.lambda2 * r_c
+                disc_opt.zero_grad()
+                loss.backward()
+                disc_opt.step()
+            with torch.no_grad():
+                acc_agent = float((disc(obs, act_env) > 0).float().mean())
+                acc_expert = float((disc(expert_obs, expert_act) < 0).float().mean())
+            env_steps += batch.size
+            eval_return = math.nan
+            if (it + 1) % tc.eval_every == 0 or it + 1 == tc.iterations:
+                from smoothpolicy.algorithms.trpo import evaluate_mean_action
+
+                eval_return = evaluate_mean_action(policy, tc.env_id, tc.eval_episodes, 10**6 + it * 1000)
+                if eval_return > best_eval:
+                    best_eval = eval_return
+                    save_policy(policy, run.path / "policy.pt")
+            t2 = time.perf_counter()
+            rec = GAILRecord(
+                iteration=it + 1,
+                env_steps=env_steps,
+                episodes=len(batch.episode_returns),
+                train_return=float(batch.episode_returns.mean()) if len(batch.episode_returns) else math.nan,
+                train_length=float(batch.episode_lengths.mean()) if len(batch.episode_lengths) else math.nan,
+                eval_return=eval_return,
+                best_eval_return=best_eval,
+                gail_reward=float(reward.mean()),
+                disc_loss=disc_loss,
+                disc_acc_agent=acc_agent,
+                disc_acc_expert=acc_expert,
+                policy_reg=step.extra_before / cfg.lambda1 if cfg.lambda1 > 0 else 0.0,
+                cost_reg=cost_reg,
+                surrogate_before=step.surrogate_before,
+                surrogate_after=step.surrogate_after,
+                kl=step.kl,
+                step_fraction=step.step_fraction,
+                value_loss=value_loss,
+                policy_std=float(net.std().mean().detach()),
+                sample_seconds=t1 - t0,
+                update_seconds=t2 - t1,
+                steps_per_second=batch.size / (t2 - t0),
+            )
+            run.log(asdict(rec))
+            run.save_checkpoint(
+                {
+                    "iteration": it + 1,
+                    "env_steps": env_steps,
+                    "best_eval": best_eval,
+                    "policy": _snapshot(policy),
+                    "value": _snapshot(value),
+                    "disc": _snapshot(disc),
+                    "value_opt": value_opt.state_dict(),
+                    "disc_opt": disc_opt.state_dict(),
+                    "generator": gen.get_state(),
+                    "reg_generator": reg_gen.get_state(),
+                }
+            )
+            bar.set_postfix(ret=f"{rec.train_return:.1f}", eval=f"{eval_return:.1f}", acc=f"{acc_agent:.2f}")
+    except KeyboardInterrupt:
+        save_policy(policy, run.path / "policy-last.pt")
+        raise
+    finally:
+        bar.close()
+        sampler.close()
+        run.close()
+    save_policy(policy, run.path / "policy-last.pt")
+    if not (run.path / "policy.pt").exists():
+        save_policy(policy, run.path / "policy.pt")
+    if cfg.final_eval_episodes > 0:
+        best = load_policy_file(run.path / "policy.pt")
+        summary = evaluate_policy(
+            best,
+            tc.env_id,
+            episodes=cfg.final_eval_episodes,
+            j_trajectories=cfg.j_trajectories,
+            seed=2 * 10**6,
+            cfg=cfg,
+            progress=progress,
+        )
+        summary.update(algorithm=cfg.algorithm, env_id=tc.env_id, seed=tc.seed, iterations=tc.iterations)
+        atomic_write_json(run.path / "eval-final.json", summary)
+    return run.path
