@@ -47,6 +47,87 @@ def _cmd_tasks(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- trajectory optimization ------------------------------------------------------------------------
+
+
+def _add_trajopt(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "trajopt",
+        help="solve many trajectory-optimization problems of a task (BoxFDDP) into a dataset",
+        formatter_class=_Formatter,
+        description=(
+            "Draw --num initial states and goals of --task with --seed, solve each reaching problem with\n"
+            "Crocoddyl's BoxFDDP in parallel, and write a trajectory dataset (.npz) to --out.\n\n"
+            "example: smoothpolicy trajopt --task kuka3-reach --num 200 --seed 0 --out data/kuka3.npz"
+        ),
+    )
+    p.add_argument("--task", required=True, help="task name (see `smoothpolicy tasks`)")
+    p.add_argument("--num", type=int, required=True, help="number of trajectories (>= 1)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the initial-state and goal draws")
+    p.add_argument("--out", required=True, help="output .npz file (written atomically)")
+    p.add_argument(
+        "--workers", type=int, default=None, help="worker processes (default: all CPUs; 1: in-process)"
+    )
+    p.add_argument("--backend", default="local", help="'local' (worker processes) or 'ray'")
+    p.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray)")
+    p.add_argument("--max-iter", type=int, default=None, help="BoxFDDP iteration cap (default 300)")
+    p.add_argument("--mismatch", action="store_true", help="use the model-mismatch variant of the task")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.set_defaults(func=_cmd_trajopt)
+
+
+def _cmd_trajopt(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from smoothpolicy.tasks import TASKS, make_task
+
+    if args.task not in TASKS:
+        raise UsageError(
+            f"--task {args.task!r} is not a registered task; accepted: {', '.join(sorted(TASKS))}."
+        )
+    if args.num < 1:
+        raise UsageError(f"--num {args.num} must be a positive number of trajectories (>= 1).")
+    if args.workers is not None and args.workers < 0:
+        raise UsageError(f"--workers {args.workers} must be >= 0 (0 or 1: solve in this process).")
+    if args.backend not in ("local", "ray"):
+        raise UsageError(f"--backend {args.backend!r} is not known; accepted: 'local', 'ray'.")
+    if args.max_iter is not None and args.max_iter < 1:
+        raise UsageError(f"--max-iter {args.max_iter} must be >= 1.")
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise UsageError(f"--out {str(out)!r} must be a .npz file path.")
+    if out.exists() and out.is_dir():
+        raise UsageError(f"--out {str(out)!r} is a folder; give a .npz file path.")
+    import numpy as np
+
+    from smoothpolicy.datasets import TrajectoryDataset
+    from smoothpolicy.trajopt import SolverSettings, solve_many
+
+    task = make_task(args.task, mismatch=args.mismatch)
+    rng = np.random.default_rng(args.seed)
+    x0s = task.sample_initial_states(args.num, rng)
+    goals = task.sample_goals(args.num, rng)
+    settings = SolverSettings() if args.max_iter is None else SolverSettings(max_iter=args.max_iter)
+    result = solve_many(
+        task,
+        x0s,
+        goals,
+        workers=args.workers,
+        backend=args.backend,
+        address=args.address,
+        settings=settings,
+        progress=not args.no_progress,
+    )
+    data = TrajectoryDataset.from_result(result, x0=x0s, goals=goals, seed=args.seed, version=__version__)
+    data.save(out)
+    counts = {s: int((result.status == s).sum()) for s in ("converged", "not_converged", "diverged")}
+    print(
+        f"wrote {out}: {args.num} trajectories of {task.key} (T={task.T}): "
+        + ", ".join(f"{v} {k}" for k, v in counts.items())
+    )
+    return 0
+
+
 # --- SPaCIL: experts, demonstrations, GAIL/SPaCIL training, perturbation check -----------------------
 
 
@@ -262,6 +343,7 @@ def _cmd_perturb_check(args: argparse.Namespace) -> int:
 
 # Sub-commands are registered here in the order `--help` lists them.
 _COMMANDS = [_add_tasks]
+_COMMANDS += [_add_trajopt]
 _COMMANDS += [_add_expert, _add_demos, _add_train, _add_perturb_check]
 
 

@@ -171,3 +171,186 @@ class DemonstrationDataset:
             raise UsageError(f"dataset file {str(path)!r} is malformed: {exc}") from exc
         except (TypeError, ValueError) as exc:
             raise UsageError(f"dataset file {str(path)!r} is malformed ({exc}).") from exc
+
+
+TRAJECTORIES_KIND = "trajectories"
+TRAJECTORY_STATUSES = ("converged", "not_converged", "diverged")
+
+
+@dataclass(frozen=True)
+class TrajectoryDataset:
+    """Optimal trajectories of one task (the trajectory optimizer's output, VERONICA's teacher data).
+
+    Attributes:
+        task: the task key (``Task.key``: the registered name, ``+mismatch`` for that variant).
+        X: ``(N, T+1, nx)`` states ``x = [q, v]`` (NaN rows where ``status == "diverged"``).
+        U: ``(N, T, nu)`` controls (joint torques / cart force).
+        goals: ``(N, nq)`` goal joint configurations.
+        x0: ``(N, nx)`` initial states.
+        costs: ``(N,)`` optimal costs.
+        status: ``(N,)`` strings in ``TRAJECTORY_STATUSES``.
+        iterations: ``(N,)`` solver iterations.
+        seed: seed of the initial-state and goal draws.
+        solver: solver settings (JSON-ready), e.g. ``{"solver": "crocoddyl.SolverBoxFDDP", "max_iter": 300}``.
+        version: smoothpolicy version that wrote the data.
+    """
+
+    task: str
+    X: np.ndarray
+    U: np.ndarray
+    goals: np.ndarray
+    x0: np.ndarray
+    costs: np.ndarray
+    status: np.ndarray
+    iterations: np.ndarray
+    seed: int
+    solver: dict[str, Any]
+    version: str
+
+    def __post_init__(self) -> None:
+        X, U, G, x0 = (np.asarray(a) for a in (self.X, self.U, self.goals, self.x0))
+        if X.ndim != 3 or U.ndim != 3 or X.shape[0] != U.shape[0] or X.shape[1] != U.shape[1] + 1:
+            raise UsageError(
+                f"trajectories need X (N, T+1, nx) and U (N, T, nu); got shapes {X.shape} and {U.shape}."
+            )
+        N, nx = X.shape[0], X.shape[2]
+        if G.ndim != 2 or G.shape[0] != N or 2 * G.shape[1] != nx:
+            raise UsageError(f"trajectory goals must have shape ({N}, {nx // 2}); got {G.shape}.")
+        if x0.shape != (N, nx):
+            raise UsageError(f"trajectory x0 must have shape ({N}, {nx}); got {x0.shape}.")
+        for name in ("costs", "status", "iterations"):
+            if np.asarray(getattr(self, name)).shape != (N,):
+                raise UsageError(
+                    f"trajectory {name} must have shape ({N},); got {np.asarray(getattr(self, name)).shape}."
+                )
+        bad = sorted(set(np.asarray(self.status).tolist()) - set(TRAJECTORY_STATUSES))
+        if bad:
+            raise UsageError(f"trajectory status values {bad} are not in {list(TRAJECTORY_STATUSES)}.")
+        ok = np.asarray(self.status) != "diverged"
+        if not (np.isfinite(X[ok]).all() and np.isfinite(U[ok]).all()):
+            raise UsageError("trajectories not marked diverged contain NaN or inf values.")
+
+    @property
+    def N(self) -> int:
+        """Number of trajectories."""
+        return int(self.X.shape[0])
+
+    @property
+    def T(self) -> int:
+        """Horizon (control steps)."""
+        return int(self.U.shape[1])
+
+    @property
+    def valid(self) -> np.ndarray:
+        """``(N,)`` mask of trajectories with data (status not ``"diverged"``)."""
+        return np.asarray(self.status) != "diverged"
+
+    @property
+    def converged(self) -> np.ndarray:
+        """``(N,)`` mask of converged trajectories."""
+        return np.asarray(self.status) == "converged"
+
+    @classmethod
+    def from_result(
+        cls, result: Any, *, x0: np.ndarray, goals: np.ndarray, seed: int, version: str
+    ) -> TrajectoryDataset:
+        """Wrap a ``smoothpolicy.trajopt.TrajoptResult`` (duck-typed) with its inputs."""
+        settings = result.settings.as_dict() if hasattr(result.settings, "as_dict") else dict(result.settings)
+        return cls(
+            task=str(result.task),
+            X=np.asarray(result.X, dtype=np.float64),
+            U=np.asarray(result.U, dtype=np.float64),
+            goals=np.asarray(goals, dtype=np.float64),
+            x0=np.asarray(x0, dtype=np.float64),
+            costs=np.asarray(result.costs, dtype=np.float64),
+            status=np.asarray(result.status).astype("<U13"),
+            iterations=np.asarray(result.iterations, dtype=np.int64),
+            seed=int(seed),
+            solver=settings,
+            version=str(version),
+        )
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write to ``path`` (``.npz``, atomic, loadable with ``allow_pickle=False``)."""
+        save_npz(
+            path,
+            {
+                "X": np.asarray(self.X, dtype=np.float64),
+                "U": np.asarray(self.U, dtype=np.float64),
+                "goals": np.asarray(self.goals, dtype=np.float64),
+                "x0": np.asarray(self.x0, dtype=np.float64),
+                "costs": np.asarray(self.costs, dtype=np.float64),
+                "status": np.asarray(self.status).astype("<U13"),
+                "iterations": np.asarray(self.iterations, dtype=np.int64),
+            },
+            {
+                "kind": TRAJECTORIES_KIND,
+                "task": self.task,
+                "seed": int(self.seed),
+                "solver": dict(self.solver),
+                "version": self.version,
+                "N": self.N,
+                "T": self.T,
+                "nx": int(self.X.shape[2]),
+                "nu": int(self.U.shape[2]),
+            },
+        )
+
+    @staticmethod
+    def load(path: str | os.PathLike, task: Any = None) -> TrajectoryDataset:
+        """Read a file written by :meth:`save` and check it against its task.
+
+        Args:
+            path: the ``.npz`` file.
+            task: the expected task (a ``Task`` or a registered name); ``None`` checks against the
+                task named in the file.
+
+        Raises:
+            UsageError: the file is missing, unreadable, malformed, or does not match the task.
+        """
+        from smoothpolicy.tasks import make_task
+
+        arrays, meta = load_npz(
+            path, required=("X", "U", "goals", "x0", "costs", "status", "iterations"), kind=TRAJECTORIES_KIND
+        )
+        stored = meta.get("task")
+        if not isinstance(stored, str):
+            raise UsageError(f"dataset file {str(path)!r} has no task in its metadata.")
+        if task is None:
+            name, _, variant = stored.partition("+")
+            task = make_task(name, mismatch=variant == "mismatch")
+        elif isinstance(task, str):
+            task = make_task(task)
+        if stored != task.key:
+            raise UsageError(
+                f"dataset file {str(path)!r} holds trajectories of task {stored!r}; expected {task.key!r}."
+            )
+        want = {
+            "X": (task.T + 1, task.nx),
+            "U": (task.T, task.nu),
+            "goals": (task.nq,),
+            "x0": (task.nx,),
+        }
+        for name, shape in want.items():
+            got = arrays[name].shape[1:]
+            if got != shape:
+                raise UsageError(
+                    f"dataset file {str(path)!r}: array {name} has per-trajectory shape {got}; "
+                    f"task {task.key!r} needs {shape}."
+                )
+        try:
+            return TrajectoryDataset(
+                task=stored,
+                X=arrays["X"].astype(np.float64),
+                U=arrays["U"].astype(np.float64),
+                goals=arrays["goals"].astype(np.float64),
+                x0=arrays["x0"].astype(np.float64),
+                costs=arrays["costs"].astype(np.float64),
+                status=arrays["status"].astype("<U13"),
+                iterations=arrays["iterations"].astype(np.int64),
+                seed=int(meta.get("seed", 0)),
+                solver=dict(meta.get("solver") or {}),
+                version=str(meta.get("version", "")),
+            )
+        except UsageError as exc:
+            raise UsageError(f"dataset file {str(path)!r} is malformed: {exc}") from exc

@@ -52,8 +52,9 @@ def _kuka(name: str, active: tuple[int, ...], T: int) -> Task:
     return Task(
         name=name,
         description=(
-            f"KUKA LBR iiwa 14, joint torque control of joints {','.join(map(str, active))}"
-            f" (others locked at 0) reaching a random goal configuration"
+            f"iiwa 14 torque control, joints {','.join(map(str, active))}"
+            + (" (others locked at 0)" if locked else "")
+            + ", reach a random goal configuration"
         ),
         robot_file="iiwa14.urdf",
         joint_names=joints,
@@ -97,7 +98,7 @@ def cartpole_swingup() -> Task:
     """Cart-pole swing-up: force on the cart only, from hanging (theta = 0) to upright (theta = pi)."""
     return Task(
         name="cartpole-swingup",
-        description="cart-pole, horizontal force on the cart only, swing the pole from hanging to upright",
+        description="cart-pole, force on the cart only, swing up from hanging to upright",
         robot_file="cartpole.urdf",
         joint_names=("slider", "hinge"),
         locked_joints=(),
