@@ -278,9 +278,114 @@ def _cmd_train_imitation(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- `smoothpolicy train veronica|bc` -----------------------------------------------------------------
+_VERONICA_EPILOG = """\
+examples:
+  smoothpolicy train veronica --task cartpole-swingup --preset quick --out runs/cartpole-sar
+  smoothpolicy train veronica --task kuka3-reach --reg sar --preset quick --seed 0 --out runs/kuka3-sar
+  smoothpolicy train bc --task kuka3-reach --reg none --out runs/kuka3-bc
+  smoothpolicy train veronica --task kuka7-reach --preset paper --backend ray --address auto --out runs/k7
+  smoothpolicy train veronica --resume --task kuka3-reach --out runs/kuka3-sar     # continue a killed run
+
+Every field of the preset can be overridden (shown below with the field's meaning); unset options keep
+the preset's value. The run folder gets config.json, metrics.jsonl, tb/ (TensorBoard), checkpoint.pt
+after every ADMM iteration, policy.pt and eval-model.json (task error on the TO model).
+"""
+
+
+def _veronica_field_options() -> list[tuple[str, type, str]]:
+    """(field, parser type, help) for every VeronicaConfig field the command line may set."""
+    import dataclasses
+    import re
+    import typing
+
+    from smoothpolicy.algorithms import veronica
+
+    doc = veronica.VeronicaConfig.__doc__ or ""
+    helps = dict(re.findall(r"^\s{8}(\w+): (.+?)(?=\n\s{8}\w+: |\n\s*$|\Z)", doc, re.S | re.M))
+    hints = typing.get_type_hints(veronica.VeronicaConfig)
+    out = []
+    for f in dataclasses.fields(veronica.VeronicaConfig):
+        if f.name in ("task", "algorithm"):
+            continue
+        hint = hints[f.name]
+        text = " ".join(helps.get(f.name, "").split())
+        args = typing.get_args(hint)
+        if typing.get_origin(hint) is typing.Literal:
+            kind, text = str, f"{text} One of: {', '.join(args)}."
+        elif f.name == "hidden":
+            kind = _int_tuple
+        elif f.name == "workers":
+            kind = int
+        elif f.name == "address":
+            kind = str
+        else:
+            kind = hint if hint in (int, float, str) else str
+        out.append((f.name, kind, text))
+    return out
+
+
+def _int_tuple(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"hidden must be comma-separated integers like 64,64, got {text!r}") from None
+
+
+def _add_train_veronica(tsub: argparse._SubParsersAction, name: str) -> None:
+    what = ("VERONICA: trajectory optimization and behaviour cloning coupled by ADMM, with a smoothness "
+            "regularizer (none, gaussian, ar, sar)") if name == "veronica" else (
+            "Behaviour cloning: one trajectory-optimization pass, then one regularized policy fit (VERONICA "
+            "with ADMM off)")  # fmt: skip
+    p = tsub.add_parser(name, help=what.split(":")[0] if name == "veronica" else "behaviour cloning from TO",
+                        formatter_class=_Formatter, description=what + ".", epilog=_VERONICA_EPILOG)  # fmt: skip
+    p.add_argument("--task", required=True, help="task name (see `smoothpolicy tasks`)")
+    p.add_argument("--out", required=True, help="run folder to write (or to continue with --resume)")
+    p.add_argument("--preset", default="quick", help="quick (a 2-core laptop) or paper (VERONICA Appendix D)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    group = p.add_argument_group("configuration (override the preset)")
+    for field, kind, text in _veronica_field_options():
+        group.add_argument(f"--{field.replace('_', '-')}", dest=f"cfg_{field}", type=kind,
+                           default=argparse.SUPPRESS, help=text or None, metavar=field.upper())  # fmt: skip
+    p.set_defaults(func=_cmd_train_veronica, algorithm_name=name)
+
+
+def _cmd_train_veronica(args: argparse.Namespace) -> int:
+    import math
+
+    from smoothpolicy.algorithms import veronica
+
+    overrides = {k[4:]: v for k, v in vars(args).items() if k.startswith("cfg_")}
+    if overrides.get("grad_clip") is not None and overrides["grad_clip"] <= 0:
+        overrides["grad_clip"] = math.inf
+    try:
+        cfg = veronica.preset(args.task, args.preset, algorithm=args.algorithm_name, **overrides)
+    except TypeError as exc:  # pragma: no cover - every option maps to a field
+        raise UsageError(str(exc)) from exc
+    try:
+        result = veronica.train(cfg, args.out, resume=args.resume, progress=not args.no_progress)
+    except veronica.NonFiniteLossError as exc:
+        raise UsageError(f"{exc} The last good checkpoint is kept in {args.out}.") from exc
+    except KeyboardInterrupt:
+        print(f"interrupted: the last finished iteration is saved in {args.out}; continue with --resume.",
+              file=sys.stderr)  # fmt: skip
+        return 130
+    last = result.records[-1] if result.records else {}
+    print(f"{args.algorithm_name} run finished: {len(result.records)} iteration(s), Q_BC {last.get('q_bc', float('nan')):.4g}")
+    if result.evaluation:
+        print(f"median task error on the TO model over {result.evaluation['episodes']} held-out states: "
+              f"{result.evaluation['median_task_error']:.4g} m")  # fmt: skip
+    print(f"policy:  {result.out_dir / 'policy.pt'}")
+    print(f"metrics: {result.out_dir / 'metrics.jsonl'}  (TensorBoard: tensorboard --logdir {result.out_dir / 'tb'})")
+    return 0
+
+
 # `smoothpolicy train <algorithm>`: each algorithm appends (name, add_fn); add_fn(train_subparsers, name)
 # builds `train <name>` and sets func.
 _TRAIN_COMMANDS: list[tuple[str, object]] = [
+    ("veronica", _add_train_veronica),
+    ("bc", _add_train_veronica),
     ("gail", _add_train_imitation),
     ("spacil", _add_train_imitation),
 ]

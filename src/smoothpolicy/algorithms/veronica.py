@@ -1,0 +1,639 @@
+"""VERONICA: trajectory optimization and adversarially regularized policy learning coupled by ADMM.
+
+VERONICA Algorithm 1 (Eq. 2–8) with the policy update of Algorithm 2 (Eq. 6–10). Per ADMM iteration p:
+
+1. primal TO update (Eq. 3): solve the N trajectory problems with consensus terms
+   ``ρ_x/2 ||x − (x_PL − λ_x)||² + ρ_u/2 ||u − (u_PL − λ_u)||²`` (off at the first iteration);
+2. policy update (Eq. 4/6): behaviour cloning on ``(X_PL, U_PL)`` plus α × the smoothness regularizer;
+3. primal PL update (Eq. 5): ``u_PL`` in closed form given ``x_PL``, ``x_PL`` by gradient steps;
+4. dual update (Eq. 8): ``λ += X_TO − X_PL`` (and for U).
+
+Behaviour cloning alone (``smoothpolicy train bc``) is the same code with ``admm=False``: one TO pass and
+one policy update. The run folder gets ``config.json``, ``metrics.jsonl`` (one record per iteration),
+TensorBoard logs under ``tb/``, ``checkpoint.pt`` after every iteration and ``policy.pt``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import torch
+
+from smoothpolicy import __version__
+from smoothpolicy.algorithms.policy_fit import (
+    FitConfig,
+    NonFiniteLossError,
+    fit_policy,
+    observation_torch,
+    state_policy,
+    to_points,
+)
+from smoothpolicy.policies import ControlPolicy, atomic_torch_save, make_policy, save_policy
+from smoothpolicy.runio import (
+    UsageError,
+    append_jsonl,
+    atomic_write_bytes,
+    atomic_write_json,
+    ensure_writable_dir,
+    read_jsonl,
+)
+from smoothpolicy.smoothness.regularizers import RegularizerKind
+from smoothpolicy.tasks import TASKS, Task, make_task
+from smoothpolicy.trajopt import AdmmRefs, SolverSettings, TrajoptPool, solve_many
+from smoothpolicy.trajopt.closed_loop import rollout_controller
+
+CHECKPOINT = "checkpoint.pt"
+CHECKPOINT_FORMAT = 1
+
+
+@dataclass(frozen=True)
+class VeronicaConfig:
+    """Every setting of a VERONICA (or BC) run; ``config.json`` is this record.
+
+    Attributes:
+        task: registered task name (``smoothpolicy tasks``).
+        algorithm: ``veronica`` (ADMM) or ``bc`` (one TO pass, one policy update).
+        seed: seeds the initial states, goals, policy weights, batches and perturbations.
+        num_trajectories: N, the number of TO problems (initial state + goal each).
+        admm_iterations: maximum number of ADMM iterations P.
+        patience: stop once Q_BC has not decreased for this many iterations (the paper's rule).
+        primal_tol: stop when the primal residual (RMS of X_TO − X_PL) falls below this ...
+        dual_tol: ... and the dual residual (ρ_x · RMS change of X_PL) below this.
+        rho_x: ADMM state penalty ρ_x.
+        rho_u: ADMM control penalty ρ_u.
+        pl_steps: Adam steps of the primal PL update of x_PL.
+        pl_lr: step size of those steps.
+        network: ``mlp`` or ``residual_mlp`` (3 hidden layers of ``hidden[0]`` with a skip).
+        hidden: hidden widths.
+        activation: hidden activation.
+        reg: smoothness regularizer ``none``, ``gaussian``, ``ar`` or ``sar``.
+        alpha: regularization weight α.
+        eps: perturbation radius ε (state units).
+        adv_steps: perturbation steps K.
+        lr_adv: perturbation step size.
+        init_std: std of δ⁰ (and of the Gaussian regularizer's noise).
+        epochs: policy epochs per ADMM iteration.
+        batch_size: policy mini-batch size.
+        lr: AdamW learning rate of the policy.
+        weight_decay: AdamW weight decay.
+        grad_clip: gradient-norm clip (``inf`` = none).
+        average_fraction: model averaging over the last fraction of epochs.
+        solver_max_iter: BoxFDDP iteration cap per solve.
+        workers: TO worker processes (``0`` = in this process; ``None`` = one per CPU).
+        backend: ``local`` (processes) or ``ray`` (a Ray cluster at ``address``).
+        address: Ray cluster address (``None`` starts a local Ray instance).
+        device: ``auto``, ``cpu`` or ``cuda`` for the policy training.
+        eval_episodes: held-out initial states for the final closed-loop check on the TO model.
+    """
+
+    task: str = "cartpole-swingup"
+    algorithm: Literal["veronica", "bc"] = "veronica"
+    seed: int = 0
+    num_trajectories: int = 100
+    admm_iterations: int = 5
+    patience: int = 2
+    primal_tol: float = 1e-4
+    dual_tol: float = 1e-4
+    rho_x: float = 1.0
+    rho_u: float = 1.0
+    pl_steps: int = 20
+    pl_lr: float = 1e-3
+    network: Literal["mlp", "residual_mlp"] = "mlp"
+    hidden: tuple[int, ...] = (8, 8)
+    activation: str = "tanh"
+    reg: RegularizerKind = "sar"
+    alpha: float = 1.0
+    eps: float = 5e-3
+    adv_steps: int = 1
+    lr_adv: float = 5e-3
+    init_std: float = 1e-3
+    epochs: int = 50
+    batch_size: int = 256
+    lr: float = 1e-3
+    weight_decay: float = 1e-2
+    grad_clip: float = math.inf
+    average_fraction: float = 0.25
+    solver_max_iter: int = 200
+    workers: int | None = None
+    backend: Literal["local", "ray"] = "local"
+    address: str | None = None
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+    eval_episodes: int = 100
+
+    def validate(self) -> VeronicaConfig:
+        """Raise :class:`UsageError` naming the first bad field; return ``self``."""
+        if self.task not in TASKS:
+            raise UsageError(
+                f"task {self.task!r} is not registered; choose one of {', '.join(sorted(TASKS))}."
+            )
+        choices = {
+            "algorithm": ("veronica", "bc"),
+            "network": ("mlp", "residual_mlp"),
+            "reg": ("none", "gaussian", "ar", "sar"),
+            "backend": ("local", "ray"),
+            "device": ("auto", "cpu", "cuda"),
+        }
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise UsageError(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}.")
+        positive_ints = ("num_trajectories", "admm_iterations", "patience", "batch_size", "solver_max_iter")
+        for name in positive_ints:
+            if int(getattr(self, name)) < 1:
+                raise UsageError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}.")
+        for name in ("epochs", "adv_steps", "pl_steps", "eval_episodes"):
+            if int(getattr(self, name)) < 0:
+                raise UsageError(f"{name} must be an integer >= 0, got {getattr(self, name)!r}.")
+        for name in ("eps", "lr", "grad_clip"):
+            if not getattr(self, name) > 0:
+                raise UsageError(f"{name} must be > 0, got {getattr(self, name)!r}.")
+        for name in (
+            "alpha",
+            "rho_x",
+            "rho_u",
+            "lr_adv",
+            "init_std",
+            "weight_decay",
+            "pl_lr",
+            "primal_tol",
+            "dual_tol",
+        ):
+            v = getattr(self, name)
+            if not (v >= 0 and math.isfinite(v)):
+                raise UsageError(f"{name} must be a finite number >= 0, got {v!r}.")
+        if not 0 <= self.average_fraction <= 1:
+            raise UsageError(f"average_fraction must be in [0, 1], got {self.average_fraction!r}.")
+        if not self.hidden or any(int(h) < 1 for h in self.hidden):
+            raise UsageError(f"hidden must be one or more positive widths, got {self.hidden!r}.")
+        if self.workers is not None and self.workers < 0:
+            raise UsageError(f"workers must be >= 0 (0 solves in this process), got {self.workers!r}.")
+        if self.device == "cuda" and not torch.cuda.is_available():
+            raise UsageError(
+                "device 'cuda' was asked for but torch sees no CUDA GPU; use --device cpu or auto."
+            )
+        return self
+
+    def fit_config(self) -> FitConfig:
+        return FitConfig(
+            reg=self.reg, alpha=self.alpha, eps=self.eps, adv_steps=self.adv_steps, lr_adv=self.lr_adv,
+            init_std=self.init_std, epochs=self.epochs, batch_size=self.batch_size, lr=self.lr,
+            weight_decay=self.weight_decay, grad_clip=self.grad_clip, average_fraction=self.average_fraction,
+        )  # fmt: skip
+
+    def to_json(self) -> dict[str, Any]:
+        data = asdict(self)
+        data["grad_clip"] = None if math.isinf(self.grad_clip) else self.grad_clip
+        return data
+
+    @staticmethod
+    def from_json(data: dict[str, Any]) -> VeronicaConfig:
+        data = dict(data)
+        known = {f.name for f in dataclasses.fields(VeronicaConfig)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise UsageError(f"config.json has unknown fields {unknown}; it was written by another program.")
+        if data.get("grad_clip") is None:
+            data["grad_clip"] = math.inf
+        if "hidden" in data:
+            data["hidden"] = tuple(data["hidden"])
+        return VeronicaConfig(**data)
+
+
+# ----------------------------------------------------------------------------------------- presets
+# VERONICA Appendix D. ``paper`` is the paper's setting; ``quick`` fits a 2-core laptop (cart-pole in
+# a few minutes, kuka3 in well under 20) and still gives a policy that reaches its goals.
+_PAPER: dict[str, dict[str, Any]] = {
+    "cartpole-swingup": dict(num_trajectories=1000, hidden=(8, 8), epochs=300, admm_iterations=15,
+                             lr=1e-3, lr_adv=5e-4, eps=1e-2, adv_steps=1, rho_x=10.0),
+    "kuka3-reach": dict(num_trajectories=5000, hidden=(64, 64), epochs=300, admm_iterations=15,
+                        lr=1e-3, lr_adv=5e-3, eps=5e-3, adv_steps=1, rho_x=10.0),
+    "kuka5-reach": dict(num_trajectories=5000, hidden=(64, 64, 64), epochs=300, admm_iterations=15,
+                        lr=1e-3, lr_adv=5e-3, eps=5e-3, adv_steps=1, rho_x=10.0),
+    "kuka7-reach": dict(num_trajectories=25000, network="residual_mlp", hidden=(256,), epochs=100,
+                        admm_iterations=15, lr=1e-3, lr_adv=1e-4, eps=5e-3, adv_steps=1, grad_clip=1.0,
+                        rho_x=10.0),
+}  # fmt: skip
+_QUICK: dict[str, dict[str, Any]] = {
+    "cartpole-swingup": dict(num_trajectories=60, hidden=(8, 8), epochs=30, admm_iterations=4,
+                             lr=3e-3, lr_adv=5e-4, eps=1e-2, batch_size=256),
+    "kuka3-reach": dict(num_trajectories=200, hidden=(64, 64), epochs=40, admm_iterations=4,
+                        lr=1e-3, lr_adv=5e-3, eps=5e-3, batch_size=256),
+    "kuka5-reach": dict(num_trajectories=200, hidden=(64, 64, 64), epochs=40, admm_iterations=4,
+                        lr=1e-3, lr_adv=5e-3, eps=5e-3, batch_size=256),
+    "kuka7-reach": dict(num_trajectories=200, network="residual_mlp", hidden=(256,), epochs=20,
+                        admm_iterations=3, lr=1e-3, lr_adv=1e-4, eps=5e-3, grad_clip=1.0, batch_size=256),
+}  # fmt: skip
+PRESETS = ("quick", "paper")
+
+
+def preset(task: str, name: str = "quick", **overrides: Any) -> VeronicaConfig:
+    """The ``quick`` or ``paper`` configuration of ``task`` with ``overrides`` applied, validated."""
+    if name not in PRESETS:
+        raise UsageError(f"preset must be one of {', '.join(PRESETS)}, got {name!r}.")
+    table = _QUICK if name == "quick" else _PAPER
+    if task not in TASKS:
+        raise UsageError(f"task {task!r} is not registered; choose one of {', '.join(sorted(TASKS))}.")
+    if task not in table:
+        raise UsageError(f"task {task!r} has no VERONICA preset; choose one of {', '.join(sorted(table))}.")
+    return dataclasses.replace(VeronicaConfig(task=task), **{**table[task], **overrides}).validate()
+
+
+# ------------------------------------------------------------------------------------------- records
+@dataclass(frozen=True)
+class IterationRecord:
+    """One line of ``metrics.jsonl``: everything measured in one ADMM iteration."""
+
+    iteration: int
+    q_bc: float
+    bc_loss: float
+    reg: float
+    primal_residual: float
+    dual_residual: float
+    pl_objective_before: float
+    pl_objective_after: float
+    to_cost_mean: float
+    to_converged: int
+    to_not_converged: int
+    to_diverged: int
+    trajectories_used: int
+    time_to: float
+    time_policy: float
+    time_pl: float
+    time_total: float
+
+
+@dataclass
+class _State:
+    """What a checkpoint holds: everything the remaining iterations depend on."""
+
+    iteration: int = 0
+    active: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    X_TO: np.ndarray | None = None
+    U_TO: np.ndarray | None = None
+    X_PL: np.ndarray | None = None
+    U_PL: np.ndarray | None = None
+    lam_X: np.ndarray | None = None
+    lam_U: np.ndarray | None = None
+    best_q_bc: float = math.inf
+    since_best: int = 0
+    done: bool = False
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What :func:`train` returns."""
+
+    out_dir: Path
+    policy: ControlPolicy
+    records: list[dict[str, Any]]
+    evaluation: dict[str, float]
+
+
+# ----------------------------------------------------------------------------------------- ADMM math
+def pl_update(
+    task: Task,
+    policy: ControlPolicy,
+    X_TO: np.ndarray,
+    U_TO: np.ndarray,
+    lam_X: np.ndarray,
+    lam_U: np.ndarray,
+    goals: np.ndarray,
+    *,
+    rho_x: float,
+    rho_u: float,
+    num_trajectories: int,
+    steps: int,
+    lr: float,
+    device: torch.device,
+) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Primal PL update (VERONICA Eq. 5) for ``X_TO, lam_X (N, T+1, nx)``, ``U_TO, lam_U (N, T, nu)``.
+
+    With ``w = 1/num_trajectories`` (the 1/N of Q_BC), ``a = X_TO + λ_X`` and ``b = U_TO + λ_U``, the
+    objective per point is ``w ||π(x) − u||² + ρ_x/2 ||a − x||² + ρ_u/2 ||b − u||²``. For fixed ``x``
+    the optimal ``u = (w π(x) + ρ_u/2 · b) / (w + ρ_u/2)`` (closed form); ``x`` starts at ``a`` (the
+    proximal optimum) and takes ``steps`` Adam steps on the objective with ``u`` eliminated. The
+    terminal state has no control, so ``x_T = a_T``.
+
+    Returns:
+        ``(X_PL, U_PL, objective at the start, objective at the end)`` (objectives summed over points).
+    """
+    w = 1.0 / num_trajectories
+    N, T = U_TO.shape[:2]
+    A = torch.as_tensor((X_TO + lam_X)[:, :T].reshape(N * T, -1), dtype=torch.float32, device=device)
+    B = torch.as_tensor((U_TO + lam_U).reshape(N * T, -1), dtype=torch.float32, device=device)
+    G = torch.as_tensor(np.repeat(goals, T, axis=0), dtype=torch.float32, device=device)
+    fn = state_policy(task, policy, G)
+    for p in policy.parameters():
+        p.requires_grad_(False)
+
+    def u_star(x: torch.Tensor) -> torch.Tensor:
+        if rho_u == 0:
+            return fn(x)
+        return (w * fn(x) + 0.5 * rho_u * B) / (w + 0.5 * rho_u)
+
+    def objective(x: torch.Tensor) -> torch.Tensor:
+        u = u_star(x)
+        return (w * (fn(x) - u).pow(2).sum() + 0.5 * rho_x * (A - x).pow(2).sum()
+                + 0.5 * rho_u * (B - u).pow(2).sum())  # fmt: skip
+
+    try:
+        x = A.clone().requires_grad_(True)
+        with torch.no_grad():
+            before = float(objective(x))
+        if steps > 0 and not (rho_x > 0 and w == 0):
+            opt = torch.optim.Adam([x], lr=lr)
+            for _ in range(steps):
+                opt.zero_grad(set_to_none=True)
+                objective(x).backward()
+                opt.step()
+        with torch.no_grad():
+            after = float(objective(x))
+            U_PL = u_star(x).cpu().numpy().astype(float).reshape(N, T, -1)
+        X_PL = np.concatenate([x.detach().cpu().numpy().astype(float).reshape(N, T, -1),
+                               (X_TO + lam_X)[:, T:]], axis=1)  # fmt: skip
+    finally:
+        for p in policy.parameters():
+            p.requires_grad_(True)
+    return X_PL, U_PL, before, after
+
+
+def _rms(a: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(a)))) if a.size else 0.0
+
+
+# -------------------------------------------------------------------------------------- checkpoints
+def _save_checkpoint(out: Path, state: _State, policy: ControlPolicy) -> None:
+    def t(a: np.ndarray | None) -> torch.Tensor | None:
+        return None if a is None else torch.from_numpy(np.ascontiguousarray(a))
+
+    blob = {
+        "format": CHECKPOINT_FORMAT,
+        "iteration": state.iteration,
+        "active": t(state.active),
+        "arrays": {k: t(getattr(state, k)) for k in ("X_TO", "U_TO", "X_PL", "U_PL", "lam_X", "lam_U")},
+        "best_q_bc": state.best_q_bc,
+        "since_best": state.since_best,
+        "done": state.done,
+        "policy": {k: v.detach().cpu() for k, v in policy.state_dict().items()},
+    }
+    atomic_torch_save(blob, out / CHECKPOINT)
+
+
+def _load_checkpoint(out: Path, policy: ControlPolicy) -> _State:
+    try:
+        blob = torch.load(out / CHECKPOINT, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise UsageError(f"checkpoint {str(out / CHECKPOINT)!r} cannot be read ({exc}).") from exc
+    if blob.get("format") != CHECKPOINT_FORMAT:
+        raise UsageError(
+            f"checkpoint {str(out / CHECKPOINT)!r} has format {blob.get('format')!r}; expected 1."
+        )
+    policy.load_state_dict(blob["policy"])
+    arrays = {k: None if v is None else v.numpy() for k, v in blob["arrays"].items()}
+    return _State(
+        iteration=int(blob["iteration"]), active=blob["active"].numpy(), best_q_bc=float(blob["best_q_bc"]),
+        since_best=int(blob["since_best"]), done=bool(blob["done"]), **arrays,
+    )  # fmt: skip
+
+
+def _resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def _prepare_out(out: Path, cfg: VeronicaConfig, resume: bool) -> VeronicaConfig:
+    out = ensure_writable_dir(out)
+    cfg_path = out / "config.json"
+    if resume:
+        if not cfg_path.exists():
+            raise UsageError(f"--resume was given but {str(out)!r} holds no config.json of an earlier run.")
+        old = json.loads(cfg_path.read_text())
+        if old.get("task") != cfg.task:
+            raise UsageError(
+                f"--resume: run folder {str(out)!r} is a run of task {old.get('task')!r}, not {cfg.task!r}."
+            )
+        return VeronicaConfig.from_json({k: v for k, v in old.items() if k != "version"}).validate()
+    if cfg_path.exists() or (out / CHECKPOINT).exists():
+        raise UsageError(
+            f"--out {str(out)!r} already holds a run; pass --resume to continue it or pick a new folder."
+        )
+    atomic_write_json(cfg_path, {**cfg.to_json(), "version": __version__})
+    return cfg
+
+
+def _tensorboard(out: Path):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:  # pragma: no cover - tensorboard is a dependency
+        return None
+    return SummaryWriter(str(out / "tb"))
+
+
+# ---------------------------------------------------------------------------------------------- train
+def train(
+    cfg: VeronicaConfig,
+    out_dir: str | Path,
+    *,
+    resume: bool = False,
+    progress: bool = True,
+    pool: TrajoptPool | None = None,
+    on_phase: Callable[[int, str], None] | None = None,
+) -> RunResult:
+    """Run VERONICA (or BC when ``cfg.algorithm == "bc"``) and write the run folder ``out_dir``.
+
+    Args:
+        cfg: the configuration (validated here; on ``resume`` the folder's own ``config.json`` is used).
+        out_dir: the run folder.
+        resume: continue the run in ``out_dir`` from its last checkpoint; the result equals that of an
+            uninterrupted run with the same configuration.
+        progress: show progress bars.
+        pool: an open :class:`TrajoptPool` to reuse (else one is opened for the run).
+        on_phase: called as ``on_phase(iteration, phase)`` before each phase (``to``, ``policy``, ``pl``,
+            ``dual``); tests use it to interrupt a run at a chosen point.
+
+    Raises:
+        UsageError: bad configuration or run folder.
+        NonFiniteLossError: the policy loss became NaN or inf (the last good checkpoint is kept).
+    """
+    out = Path(out_dir)
+    cfg = _prepare_out(out, cfg.validate(), resume)
+    task = make_task(cfg.task)
+    device = _resolve_device(cfg.device)
+    admm = cfg.algorithm == "veronica"
+    max_iter = cfg.admm_iterations if admm else 1
+
+    rng = np.random.default_rng(cfg.seed)
+    x0s = task.sample_initial_states(cfg.num_trajectories, rng)
+    goals = task.sample_goals(cfg.num_trajectories, rng)
+    lb, ub = task.control_limits
+    policy = make_policy(
+        cfg.network, task.obs_dim, task.nu, cfg.hidden, activation=cfg.activation, act_low=lb, act_high=ub,
+        extra={"task": task.name, "algorithm": cfg.algorithm, "reg": cfg.reg, "obs_names": list(task.obs_names)},
+        generator_seed=cfg.seed,
+    )  # fmt: skip
+    state = _load_checkpoint(out, policy) if resume and (out / CHECKPOINT).exists() else _State()
+    if state.active.size == 0:
+        state.active = np.ones(cfg.num_trajectories, dtype=bool)
+    if resume:  # records of an iteration that was interrupted after its metrics line are dropped
+        kept = [r for r in read_jsonl(out / "metrics.jsonl") if r["iteration"] < state.iteration]
+        atomic_write_bytes(
+            out / "metrics.jsonl", "".join(json.dumps(r, sort_keys=True) + "\n" for r in kept).encode()
+        )
+    policy.to(device)
+    fit_cfg = cfg.fit_config()
+    settings = SolverSettings(max_iter=cfg.solver_max_iter)
+    writer = _tensorboard(out)
+    own_pool = pool is None and cfg.backend == "local"
+    if own_pool:
+        pool = TrajoptPool(cfg.workers)
+    phase = on_phase or (lambda p, name: None)
+    try:
+        while state.iteration < max_iter and not state.done:
+            p = state.iteration
+            t_start = time.perf_counter()
+            idx = np.flatnonzero(state.active)
+
+            # 1. primal TO update (Eq. 3)
+            phase(p, "to")
+            refs = None
+            if admm and state.X_PL is not None:
+                refs = AdmmRefs(X_ref=state.X_PL[idx] - state.lam_X[idx], U_ref=state.U_PL[idx] - state.lam_U[idx],
+                                rho_x=cfg.rho_x, rho_u=cfg.rho_u)  # fmt: skip
+            warm = None if state.X_TO is None else (state.X_TO[idx], state.U_TO[idx])
+            sol = solve_many(task, x0s[idx], goals[idx], refs=refs, warm_start=warm, settings=settings, pool=pool,
+                             workers=cfg.workers, backend=cfg.backend, address=cfg.address, progress=progress)  # fmt: skip
+            status = np.asarray(sol.status)
+            if state.X_TO is None:
+                state.X_TO = np.full((cfg.num_trajectories, task.T + 1, task.nx), np.nan)
+                state.U_TO = np.full((cfg.num_trajectories, task.T, task.nu), np.nan)
+            state.X_TO[idx], state.U_TO[idx] = sol.X, sol.U
+            state.active[idx[status == "diverged"]] = False
+            idx = np.flatnonzero(state.active)
+            if idx.size == 0:
+                raise UsageError(
+                    "every trajectory optimization diverged; check the task's cost weights and limits."
+                )
+            if state.X_PL is None:  # the first policy update clones the TO solution itself
+                state.X_PL, state.U_PL = state.X_TO.copy(), state.U_TO.copy()
+                state.lam_X, state.lam_U = np.zeros_like(state.X_TO), np.zeros_like(state.U_TO)
+            t_to = time.perf_counter() - t_start
+
+            # 2. policy update (Eq. 4 / 6, Algorithm 2)
+            phase(p, "policy")
+            t0 = time.perf_counter()
+            Xp, Up, Gp = (t.to(device) for t in to_points(task, state.X_PL[idx], state.U_PL[idx], goals[idx]))
+            if p == 0 and policy.normalizer is not None:  # fitted once on the first data, then frozen
+                policy.normalizer.update(observation_torch(task, Xp, Gp).double().cpu())
+            gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + p)
+            stats = fit_policy(task, policy, Xp, Up, Gp, fit_cfg, generator=gen, progress=progress,
+                               desc=f"policy {p + 1}/{max_iter}")  # fmt: skip
+            t_policy = time.perf_counter() - t0
+
+            # 3. primal PL update (Eq. 5) and 4. dual update (Eq. 8)
+            phase(p, "pl")
+            t0 = time.perf_counter()
+            pl_before = pl_after = float("nan")
+            primal = _rms(np.concatenate([(state.X_TO[idx] - state.X_PL[idx]).ravel(),
+                                          (state.U_TO[idx] - state.U_PL[idx]).ravel()]))  # fmt: skip
+            dual = 0.0
+            if admm:
+                X_new, U_new, pl_before, pl_after = pl_update(
+                    task, policy, state.X_TO[idx], state.U_TO[idx], state.lam_X[idx], state.lam_U[idx], goals[idx],
+                    rho_x=cfg.rho_x, rho_u=cfg.rho_u, num_trajectories=cfg.num_trajectories, steps=cfg.pl_steps,
+                    lr=cfg.pl_lr, device=device,
+                )  # fmt: skip
+                dual = cfg.rho_x * _rms(X_new - state.X_PL[idx])
+                phase(p, "dual")
+                state.lam_X[idx] += state.X_TO[idx] - X_new
+                state.lam_U[idx] += state.U_TO[idx] - U_new
+                primal = _rms(
+                    np.concatenate([(state.X_TO[idx] - X_new).ravel(), (state.U_TO[idx] - U_new).ravel()])
+                )
+                state.X_PL[idx], state.U_PL[idx] = X_new, U_new
+            t_pl = time.perf_counter() - t0
+
+            record = IterationRecord(
+                iteration=p, q_bc=stats["q_bc"], bc_loss=stats["loss"], reg=stats["reg"], primal_residual=primal,
+                dual_residual=dual, pl_objective_before=pl_before, pl_objective_after=pl_after,
+                to_cost_mean=float(np.nanmean(sol.costs)) if np.isfinite(sol.costs).any() else float("nan"),
+                to_converged=int(np.sum(status == "converged")), to_not_converged=int(np.sum(status == "not_converged")),
+                to_diverged=int(np.sum(status == "diverged")), trajectories_used=int(idx.size), time_to=t_to,
+                time_policy=t_policy, time_pl=t_pl, time_total=time.perf_counter() - t_start,
+            )  # fmt: skip
+            if stats["q_bc"] < state.best_q_bc - 1e-12:
+                state.best_q_bc, state.since_best = stats["q_bc"], 0
+            else:
+                state.since_best += 1
+            converged = admm and p > 0 and primal < cfg.primal_tol and dual < cfg.dual_tol
+            state.done = state.since_best >= cfg.patience or converged
+            state.iteration = p + 1
+            append_jsonl(out / "metrics.jsonl", asdict(record))
+            if writer is not None:
+                for key, value in asdict(record).items():
+                    if key != "iteration" and isinstance(value, float) and math.isfinite(value):
+                        writer.add_scalar(key, value, p)
+                writer.flush()
+            _save_checkpoint(out, state, policy)
+            save_policy(policy, out / "policy.pt")
+            if progress:
+                print(f"[{cfg.algorithm}] iteration {p + 1}/{max_iter}: Q_BC {record.q_bc:.4g}, reg {record.reg:.3g}, "
+                      f"primal {primal:.3g}, dual {dual:.3g}, TO {t_to:.1f}s, policy {t_policy:.1f}s", flush=True)  # fmt: skip
+    finally:
+        if own_pool:
+            pool.close()
+        if writer is not None:
+            writer.close()
+
+    policy.cpu().eval()
+    evaluation = (
+        evaluate_on_model(task, policy, cfg.eval_episodes, seed=cfg.seed + 10_000)
+        if cfg.eval_episodes
+        else {}
+    )
+    if evaluation:
+        atomic_write_json(out / "eval-model.json", evaluation)
+    return RunResult(out, policy, read_jsonl(out / "metrics.jsonl"), evaluation)
+
+
+def evaluate_on_model(task: Task, policy: ControlPolicy, episodes: int, *, seed: int) -> dict[str, Any]:
+    """Closed-loop task error of ``policy`` on the TO (Pinocchio) model from held-out initial states and goals."""
+    rng = np.random.default_rng(seed)
+    x0s = task.sample_initial_states(episodes, rng)
+    goals = task.sample_goals(episodes, rng)
+
+    def controller(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return policy(torch.as_tensor(obs, dtype=torch.float32)).double().numpy()
+
+    result = rollout_controller(task, x0s, goals, controller)
+    err = result["task_error"]
+    finite = err[np.isfinite(err)]
+    return {
+        "episodes": int(episodes),
+        "seed": int(seed),
+        "task_error": [None if not np.isfinite(e) else float(e) for e in err],
+        "median_task_error": float(np.median(finite)) if finite.size else float("nan"),
+        "mean_task_error": float(np.mean(finite)) if finite.size else float("nan"),
+        "diverged": int(np.sum(~np.isfinite(err))),
+    }
+
+
+__all__ = [
+    "PRESETS",
+    "IterationRecord",
+    "NonFiniteLossError",
+    "RunResult",
+    "VeronicaConfig",
+    "evaluate_on_model",
+    "pl_update",
+    "preset",
+    "train",
+]

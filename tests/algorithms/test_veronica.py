@@ -1,0 +1,154 @@
+"""VERONICA: the ADMM loop, the PL update, resume, and configuration errors (tiny cart-pole runs)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from smoothpolicy.algorithms.veronica import VeronicaConfig, pl_update, preset, train
+from smoothpolicy.cli import main
+from smoothpolicy.policies import load_policy, make_policy
+from smoothpolicy.runio import UsageError, read_jsonl
+from smoothpolicy.tasks import make_task
+
+TINY = dict(num_trajectories=4, epochs=3, batch_size=128, eval_episodes=3, workers=0, admm_iterations=2,
+            patience=5, solver_max_iter=100)  # fmt: skip
+
+
+def tiny(**kw) -> VeronicaConfig:
+    return preset("cartpole-swingup", "quick", **{**TINY, **kw})
+
+
+def test_pl_update_decreases_its_objective_and_u_is_the_exact_minimizer():
+    task = make_task("kuka3-reach")
+    rng = np.random.default_rng(0)
+    N, T = 3, 5
+    X = rng.normal(size=(N, T + 1, task.nx))
+    U = rng.normal(size=(N, T, task.nu)) * 10
+    lam_X, lam_U = rng.normal(size=X.shape) * 0.1, rng.normal(size=U.shape)
+    goals = task.sample_goals(N, rng)
+    policy = make_policy("mlp", task.obs_dim, task.nu, (16,), normalize=False, generator_seed=0)
+    kw = dict(rho_x=1.0, rho_u=1.0, num_trajectories=1, lr=1e-2, device=torch.device("cpu"))
+    X0, _U0, before0, after0 = pl_update(task, policy, X, U, lam_X, lam_U, goals, steps=0, **kw)
+    np.testing.assert_allclose(X0, X + lam_X, rtol=1e-6, atol=1e-6)  # x starts at the proximal point
+    assert after0 == pytest.approx(before0)
+    X1, U1, before1, after1 = pl_update(task, policy, X, U, lam_X, lam_U, goals, steps=30, **kw)
+    assert before1 == pytest.approx(before0)
+    assert after1 < before1
+    np.testing.assert_array_equal(X1[:, T], (X + lam_X)[:, T])  # the terminal state has no BC term
+
+    # For fixed x, u_PL is the exact minimizer: any perturbation of U raises the objective.
+    def objective(Xp, Up):
+        obs = torch.as_tensor(task.observation(Xp[:, :T], goals[:, None, :]), dtype=torch.float32)
+        with torch.no_grad():
+            pi = policy.unclamped(obs.reshape(N * T, -1)).double().numpy().reshape(N, T, -1)
+        return (np.sum((pi - Up) ** 2) + 0.5 * np.sum((X + lam_X - Xp)[:, :T] ** 2)
+                + 0.5 * np.sum((U + lam_U - Up) ** 2))  # fmt: skip
+
+    base = objective(X1, U1)
+    for _ in range(5):
+        assert objective(X1, U1 + 1e-2 * rng.normal(size=U1.shape)) > base
+
+
+def test_tiny_admm_run_logs_q_bc_and_residuals_and_the_primal_residual_falls(tmp_path):
+    result = train(tiny(admm_iterations=3), tmp_path / "run", progress=False)
+    records = read_jsonl(tmp_path / "run" / "metrics.jsonl")
+    assert [r["iteration"] for r in records] == [0, 1, 2]
+    for r in records:
+        for key in (
+            "q_bc",
+            "reg",
+            "primal_residual",
+            "dual_residual",
+            "to_cost_mean",
+            "time_to",
+            "time_policy",
+        ):
+            assert np.isfinite(r[key]), key
+        assert (
+            r["to_converged"] + r["to_not_converged"] + r["to_diverged"]
+            == r["trajectories_used"] + r["to_diverged"]
+        )
+    assert records[-1]["primal_residual"] < records[0]["primal_residual"]
+    assert (tmp_path / "run" / "policy.pt").exists() and (tmp_path / "run" / "checkpoint.pt").exists()
+    assert json.loads((tmp_path / "run" / "config.json").read_text())["task"] == "cartpole-swingup"
+    assert list((tmp_path / "run" / "tb").iterdir())
+    loaded = load_policy(tmp_path / "run")
+    obs = torch.randn(5, make_task("cartpole-swingup").obs_dim)
+    torch.testing.assert_close(loaded(obs), result.policy(obs))
+    assert result.evaluation["episodes"] == 3
+
+
+def test_resume_after_a_kill_gives_the_same_policy(tmp_path):
+    cfg = tiny()
+    full = train(cfg, tmp_path / "full", progress=False)
+
+    class Killed(Exception):
+        pass
+
+    def kill(iteration, phase):
+        if (iteration, phase) == (1, "pl"):
+            raise Killed
+
+    with pytest.raises(Killed):
+        train(cfg, tmp_path / "killed", progress=False, on_phase=kill)
+    assert len(read_jsonl(tmp_path / "killed" / "metrics.jsonl")) == 1
+    resumed = train(cfg, tmp_path / "killed", resume=True, progress=False)
+    for a, b in zip(full.policy.state_dict().values(), resumed.policy.state_dict().values()):
+        assert torch.equal(a, b)
+    assert [r["q_bc"] for r in full.records] == [r["q_bc"] for r in resumed.records]
+
+
+@pytest.mark.parametrize("reg", ["none", "gaussian", "ar", "sar"])
+def test_every_regularizer_kind_trains(tmp_path, reg):
+    result = train(tiny(reg=reg, algorithm="bc", eval_episodes=0), tmp_path / reg, progress=False)
+    (record,) = result.records
+    assert np.isfinite(record["q_bc"])
+    assert (record["reg"] == 0.0) == (reg == "none")
+
+
+def test_bad_configurations_get_clear_errors(tmp_path):
+    with pytest.raises(UsageError, match="task 'kuka9' is not registered"):
+        VeronicaConfig(task="kuka9").validate()
+    with pytest.raises(UsageError, match="reg must be one of none, gaussian, ar, sar, got 'adv'"):
+        dataclasses.replace(VeronicaConfig(), reg="adv").validate()
+    with pytest.raises(UsageError, match="epochs must be an integer >= 0, got -1"):
+        tiny(epochs=-1)
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("x")
+    with pytest.raises(UsageError, match="exists and is not a folder"):
+        train(tiny(), blocker, progress=False)
+    train(tiny(algorithm="bc", eval_episodes=0), tmp_path / "cp", progress=False)
+    with pytest.raises(UsageError, match="already holds a run; pass --resume"):
+        train(tiny(algorithm="bc"), tmp_path / "cp", progress=False)
+    with pytest.raises(UsageError, match="is a run of task 'cartpole-swingup', not 'kuka3-reach'"):
+        train(preset("kuka3-reach", "quick"), tmp_path / "cp", resume=True, progress=False)
+
+
+def test_cli_errors_exit_2_with_one_sentence(tmp_path, capsys):
+    assert main(["train", "veronica", "--task", "nope", "--out", str(tmp_path / "x")]) == 2
+    assert "task 'nope' is not registered" in capsys.readouterr().err
+    assert (
+        main(
+            [
+                "train",
+                "veronica",
+                "--task",
+                "cartpole-swingup",
+                "--epochs",
+                "-3",
+                "--out",
+                str(tmp_path / "y"),
+            ]
+        )
+        == 2
+    )
+    assert "epochs must be an integer >= 0, got -3" in capsys.readouterr().err
+    assert (
+        main(["train", "bc", "--task", "cartpole-swingup", "--reg", "adv", "--out", str(tmp_path / "z")]) == 2
+    )
+    assert "reg must be one of" in capsys.readouterr().err
