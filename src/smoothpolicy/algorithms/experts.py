@@ -44,12 +44,11 @@ def train_expert(
     from smoothpolicy.sim.gym_utils import check_env_id
 
     check_env_id(env_id)
-    cfg = trpo_preset(preset, env_id, seed=seed)
+    cfg = config_with_overrides(trpo_preset(preset, env_id, seed=seed), overrides or {})
     if steps is not None:
         if int(steps) < 1:
             raise UsageError(f"--steps must be a positive integer, got {steps!r}.")
         cfg = replace(cfg, iterations=max(1, math.ceil(int(steps) / cfg.batch_size)))
-    cfg = config_with_overrides(cfg, overrides or {})
     return train(cfg, out, resume=resume, progress=progress)
 
 

@@ -238,6 +238,17 @@ def cost_smoothness(
     return reg(lambda s: cost_from_logit(disc.logit_normalized(s, act)), obs_n, generator)
 
 
+def jeffreys_fixed_sigma(mean_p: torch.Tensor, mean_q: torch.Tensor, sigma: float) -> torch.Tensor:
+    """Jeffrey's divergence of ``N(mean_p, σ²I)`` and ``N(mean_q, σ²I)``: ``||mean_p − mean_q||² / (2σ²)``,
+    ``(n, d), (n, d) -> (n,)``.
+
+    Written in this reduced form on purpose: the general Gaussian formula
+    ``(σp² + Δ²)/(4σq²) + (σq² + Δ²)/(4σp²) − ½`` cancels to exactly 0 in float32 when ``Δ² ≲ 1e-8``
+    (the size of ``Δμ`` in an ε = 0.01 ball), which would silently switch the regularizer off.
+    """
+    return (mean_p - mean_q).pow(2).sum(-1) / (2.0 * float(sigma) ** 2)
+
+
 def policy_smoothness_term(
     net: GaussianMLP, feats: torch.Tensor, cfg: GAILConfig, generator: torch.Generator
 ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -245,6 +256,7 @@ def policy_smoothness_term(
     parameters: ``-> (feats, δ)``; ``R^π(θ) = mean D_J(N(μ_θ(s), σ²), N(μ_θ(s + δ), σ²))``."""
     from smoothpolicy.smoothness import worst_case_perturbation
 
+    sigma = cfg.policy_sigma
     delta = worst_case_perturbation(
         net,
         feats,
@@ -252,8 +264,7 @@ def policy_smoothness_term(
         steps=cfg.pgd_steps,
         step_size=cfg.pgd_step,
         init_std=cfg.pgd_init_std,
-        divergence="jeffreys",
-        sigma=cfg.policy_sigma,
+        divergence=lambda p, q: jeffreys_fixed_sigma(p, q, sigma),
         generator=generator,
     )
     return feats, delta
@@ -263,9 +274,7 @@ def policy_smoothness(
     net: GaussianMLP, feats: torch.Tensor, delta: torch.Tensor, sigma: float
 ) -> torch.Tensor:
     """``R^π`` at fixed ``δ``: ``mean_s D_J(N(μ(s), σ²) || N(μ(s + δ), σ²))`` (differentiable in θ)."""
-    from smoothpolicy.smoothness import jeffreys
-
-    return jeffreys(net(feats), net(feats + delta), sigma).mean()
+    return jeffreys_fixed_sigma(net(feats), net(feats + delta), sigma).mean()
 
 
 def _subsample(n: int, m: int, generator: torch.Generator) -> torch.Tensor | None:

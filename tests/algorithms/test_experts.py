@@ -1,0 +1,201 @@
+"""Experts and demonstrations: CLI expert -> demos -> perturb-check, the dataset round trip, and the
+clear errors for bad env ids and missing or malformed demonstration files."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from smoothpolicy.algorithms.experts import default_demo_episodes, perturb_parameters
+from smoothpolicy.cli import main
+from smoothpolicy.datasets import DemonstrationDataset, save_npz
+from smoothpolicy.runio import UsageError
+
+ENV = "InvertedPendulum-v5"
+
+
+def _dataset(**kw) -> DemonstrationDataset:
+    rng = np.random.default_rng(0)
+    base = dict(
+        observations=rng.normal(size=(7, 4)).astype(np.float32),
+        actions=rng.normal(size=(7, 1)).astype(np.float32),
+        returns=np.array([3.0, 4.0]),
+        lengths=np.array([3, 4]),
+        env_id=ENV,
+        env_version={"gymnasium": "1.4.0", "mujoco": "x"},
+        seed=11,
+        source="here",
+    )
+    base.update(kw)
+    return DemonstrationDataset(**base)
+
+
+def test_demonstrations_round_trip(tmp_path):
+    demos = _dataset()
+    demos.save(tmp_path / "d.npz")
+    back = DemonstrationDataset.load(tmp_path / "d.npz")
+    for name in ("observations", "actions", "returns", "lengths"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(demos, name))
+    assert (back.env_id, back.env_version, back.seed, back.source) == (ENV, demos.env_version, 11, "here")
+    eps = back.episodes()
+    assert [len(o) for o, _ in eps] == [3, 4]
+    np.testing.assert_array_equal(eps[1][1], demos.actions[3:])
+
+
+def test_malformed_demonstrations_are_refused(tmp_path):
+    with pytest.raises(UsageError, match="does not exist"):
+        DemonstrationDataset.load(tmp_path / "missing.npz")
+    (tmp_path / "junk.npz").write_bytes(b"not a zip file")
+    with pytest.raises(UsageError, match="not a readable .npz"):
+        DemonstrationDataset.load(tmp_path / "junk.npz")
+    save_npz(tmp_path / "other.npz", {"x": np.zeros(3)}, {"kind": "trajectories"})
+    with pytest.raises(UsageError, match="expected 'demonstrations'"):
+        DemonstrationDataset.load(tmp_path / "other.npz")
+    save_npz(
+        tmp_path / "partial.npz",
+        {"observations": np.zeros((3, 4))},
+        {"kind": "demonstrations", "env_id": ENV},
+    )
+    with pytest.raises(UsageError, match="lacks the arrays"):
+        DemonstrationDataset.load(tmp_path / "partial.npz")
+    arrays = {
+        "observations": np.zeros((5, 4)),
+        "actions": np.zeros((5, 1)),
+        "returns": np.zeros(2),
+        "lengths": np.array([2, 2]),
+    }
+    save_npz(tmp_path / "lengths.npz", arrays, {"kind": "demonstrations", "env_id": ENV})
+    with pytest.raises(UsageError, match="malformed.*sum to the 5 stored steps"):
+        DemonstrationDataset.load(tmp_path / "lengths.npz")
+    with pytest.raises(UsageError, match="NaN"):
+        _dataset(actions=np.full((7, 1), np.nan, dtype=np.float32))
+
+
+def test_table3_episode_counts():
+    assert [
+        default_demo_episodes(f"{n}-v5") for n in ("Reacher", "Hopper", "Walker2d", "HalfCheetah", "Ant")
+    ] == [
+        50,
+        6,
+        10,
+        6,
+        15,
+    ]
+
+
+def test_cli_expert_demos_perturb_check(tmp_path, capsys):
+    out = tmp_path / "expert"
+    sets = ["--set", "batch_size=500", "--set", "policy_hidden=16", "--set", "value_hidden=16"]
+    sets += [
+        "--set",
+        "eval_every=1",
+        "--set",
+        "eval_episodes=1",
+        "--set",
+        "num_envs=2",
+        "--set",
+        "value_epochs=1",
+    ]
+    assert main(["expert", "--env", ENV, "--steps", "1000", "--out", str(out), "--no-progress", *sets]) == 0
+    assert (out / "policy.pt").is_file() and (out / "config.json").is_file() and (out / "tb").is_dir()
+    assert len((out / "metrics.jsonl").read_text().splitlines()) == 2  # 1000 steps = 2 iterations of 500
+    data = tmp_path / "demos.npz"
+    assert (
+        main(["demos", str(out), "--episodes", "3", "--out", str(data), "--seed", "5", "--no-progress"]) == 0
+    )
+    demos = DemonstrationDataset.load(data)
+    assert demos.num_episodes == 3 and demos.env_id == ENV and demos.seed == 5
+    assert set(demos.env_version) == {"gymnasium", "mujoco"} and demos.obs_dim == 4 and demos.act_dim == 1
+    assert np.abs(demos.actions).max() <= 3.0  # actions as sent to the environment (clipped)
+    capsys.readouterr()
+    assert (
+        main(
+            [
+                "perturb-check",
+                str(out),
+                "--noise",
+                "0.01,0.5",
+                "--episodes",
+                "2",
+                "--j-trajectories",
+                "2",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    text = capsys.readouterr().out
+    assert "noise std" in text and "0.5" in text
+    rows = json.loads((out / "eval-perturb.json").read_text())["rows"]
+    assert [r["noise_std"] for r in rows] == [0.0, 0.01, 0.5]
+    assert all(r["J"] > 0 and np.isfinite(r["return_mean"]) for r in rows)
+    # the Minari export is guarded: minari is not a dependency
+    from smoothpolicy.algorithms.experts import minari_available
+
+    if not minari_available():
+        rc = main(
+            ["demos", str(out), "--episodes", "1", "--out", str(tmp_path / "m.npz"), "--minari-id", "x/y-v0"]
+        )
+        assert rc == 2 and "minari" in capsys.readouterr().err
+
+
+def test_perturb_parameters_changes_mean_network_only():
+    import torch
+
+    from smoothpolicy.policies import make_policy
+
+    policy = make_policy("gaussian_mlp", 3, 2, (8,), generator_seed=0)
+    noisy = perturb_parameters(policy, 0.1, torch.Generator().manual_seed(0))
+    assert not torch.equal(noisy.net.mean_net.net[0].weight, policy.net.mean_net.net[0].weight)
+    assert torch.equal(noisy.net.log_std, policy.net.log_std)
+    assert torch.equal(noisy.normalizer.mean, policy.normalizer.mean)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (
+            ["expert", "--env", "Hopper-v9", "--out", "{tmp}/e"],
+            "'Hopper-v9' is not a registered Gymnasium environment",
+        ),
+        (
+            ["train", "gail", "--env", "NoSuchEnv", "--demos", "{tmp}/d.npz", "--out", "{tmp}/g"],
+            "not a registered",
+        ),
+        (
+            ["train", "spacil", "--env", ENV, "--demos", "{tmp}/none.npz", "--out", "{tmp}/s"],
+            "does not exist",
+        ),
+        (
+            ["train", "gail", "--env", ENV, "--demos", "{tmp}/junk.npz", "--out", "{tmp}/s"],
+            "not a readable .npz",
+        ),
+        (
+            [
+                "train",
+                "gail",
+                "--env",
+                ENV,
+                "--demos",
+                "{tmp}/d.npz",
+                "--out",
+                "{tmp}/s",
+                "--set",
+                "lambda9=1",
+            ],
+            "unknown config field",
+        ),
+        (["demos", "{tmp}/nowhere", "--out", "{tmp}/x.npz"], "does not exist"),
+        (["perturb-check", "{tmp}/nowhere", "--noise", "a,b"], "comma-separated numbers"),
+        (["expert", "--env", ENV, "--out", "{tmp}/e", "--steps", "0"], "--steps must be a positive integer"),
+    ],
+)
+def test_cli_errors_are_one_sentence_exit_2(tmp_path, capsys, argv, message):
+    _dataset().save(tmp_path / "d.npz")
+    (tmp_path / "junk.npz").write_text("junk")
+    rc = main([a.replace("{tmp}", str(tmp_path)) for a in argv])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert message in err and len(err.strip().splitlines()) == 1, err

@@ -1,0 +1,303 @@
+"""GAIL / SPaCIL: the discriminator, which gradients each smoothness term changes, λ = 0 is GAIL."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from smoothpolicy.algorithms.gail import (
+    Discriminator,
+    GAILConfig,
+    cost_from_logit,
+    cost_smoothness,
+    discriminator_loss,
+    gail_preset,
+    jeffreys_fixed_sigma,
+    mixed_pairs,
+    policy_smoothness,
+    policy_smoothness_term,
+    reward_from_logit,
+    train,
+)
+from smoothpolicy.algorithms.trpo import TRPOConfig, build_actor_critic, paper_init_
+from smoothpolicy.datasets import DemonstrationDataset
+from smoothpolicy.runio import UsageError, read_jsonl
+
+ENV = "InvertedPendulum-v5"
+
+
+def _demos(path, episodes: int = 3) -> str:
+    """Demonstrations of a hand-made stabilizing controller on InvertedPendulum (no training needed)."""
+    from smoothpolicy.sim.gym_utils import run_episodes
+
+    gain = torch.tensor([[1.0, 10.0, 1.0, 2.0]])  # u = K s keeps the pole up for a while
+    ep = run_episodes(lambda o: (o @ gain.T).clamp(-3, 3), ENV, episodes, seed=0)
+    DemonstrationDataset(
+        observations=np.concatenate(ep.obs),
+        actions=np.concatenate(ep.act),
+        returns=ep.returns,
+        lengths=ep.lengths,
+        env_id=ENV,
+        env_version={"gymnasium": "test"},
+        seed=0,
+    ).save(path)
+    return str(path)
+
+
+def _tiny(demos: str, lambda1: float = 0.0, lambda2: float = 0.0, iterations: int = 1) -> GAILConfig:
+    trpo = TRPOConfig(
+        env_id=ENV,
+        seed=3,
+        iterations=iterations,
+        batch_size=400,
+        num_envs=2,
+        policy_hidden=(16, 16),
+        value_hidden=(16,),
+        eval_every=1,
+        eval_episodes=1,
+        value_epochs=1,
+    )
+    return GAILConfig(
+        trpo=trpo,
+        demos=demos,
+        lambda1=lambda1,
+        lambda2=lambda2,
+        final_eval_episodes=0,
+        disc_updates=2,
+        eps=0.5,  # a large ball makes the terms big enough to move parameters visibly
+        pgd_step=0.5,
+    )
+
+
+def _state(run) -> dict:
+    return torch.load(run / "checkpoint.pt", weights_only=True)
+
+
+def _same(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_discriminator_separates_expert_from_random_data():
+    g = torch.Generator().manual_seed(0)
+    n, obs_dim, act_dim = 512, 6, 2
+    expert_obs = torch.randn(n, obs_dim, generator=g) * 0.3 + 1.0
+    expert_act = torch.tanh(expert_obs[:, :act_dim])  # a deterministic expert policy
+    agent_obs = torch.randn(n, obs_dim, generator=g) * 0.3 + 1.0  # same states, random actions
+    agent_act = torch.rand(n, act_dim, generator=g) * 2 - 1
+    disc = Discriminator(obs_dim, act_dim, (100, 100), "tanh", expert_obs.mean(0), expert_obs.std(0))
+    paper_init_(disc.net, g)
+    opt = torch.optim.Adam(disc.parameters(), lr=0.01)
+    for _ in range(300):
+        loss = discriminator_loss(disc, agent_obs, agent_act, expert_obs, expert_act)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    test_obs = torch.randn(n, obs_dim, generator=g) * 0.3 + 1.0
+    with torch.no_grad():
+        logit_expert = disc(test_obs, torch.tanh(test_obs[:, :act_dim]))
+        logit_random = disc(test_obs, torch.rand(n, act_dim, generator=g) * 2 - 1)
+    assert float((logit_expert < 0).float().mean()) > 0.9  # D(agent) < 1/2 on expert pairs
+    assert float((logit_random > 0).float().mean()) > 0.9
+    # the generator's reward is higher on expert-like pairs, and never negative
+    r_exp = reward_from_logit(logit_expert, "positive")
+    r_rand = reward_from_logit(logit_random, "positive")
+    assert float(r_exp.mean()) > 10 * float(r_rand.mean()) and bool((r_rand >= 0).all())
+
+
+def test_cost_and_reward_definitions():
+    logit = torch.tensor([-3.0, 0.0, 2.0])
+    torch.testing.assert_close(cost_from_logit(logit), torch.log(torch.sigmoid(logit)))
+    torch.testing.assert_close(reward_from_logit(logit, "positive"), -torch.log(torch.sigmoid(logit)))
+    torch.testing.assert_close(reward_from_logit(logit, "logit"), -logit)
+
+
+def test_jeffreys_fixed_sigma_matches_general_formula_in_float64():
+    g = torch.Generator().manual_seed(1)
+    p, q = (
+        torch.randn(7, 3, generator=g, dtype=torch.float64),
+        torch.randn(7, 3, generator=g, dtype=torch.float64),
+    )
+    sigma = 0.7
+    kl = torch.distributions.kl_divergence
+    n_p, n_q = torch.distributions.Normal(p, sigma), torch.distributions.Normal(q, sigma)
+    ref = 0.5 * kl(n_p, n_q).sum(-1) + 0.5 * kl(n_q, n_p).sum(-1)
+    torch.testing.assert_close(jeffreys_fixed_sigma(p, q, sigma), ref)
+    tiny = jeffreys_fixed_sigma(torch.zeros(1, 2), torch.full((1, 2), 1e-5), 1.0)
+    assert float(tiny) > 0  # no float32 cancellation
+
+
+def test_policy_smoothness_gradient_reaches_policy_only_and_cost_smoothness_discriminator_only():
+    g = torch.Generator().manual_seed(0)
+    cfg = GAILConfig(eps=0.1, pgd_step=0.1)
+    policy, value = build_actor_critic(
+        TRPOConfig(policy_hidden=(8, 8), value_hidden=(8,)), 4, 2, None, None, g
+    )
+    disc = Discriminator(4, 2, (8, 8), "tanh", torch.zeros(4), torch.ones(4))
+    paper_init_(disc.net, g)
+    obs = torch.randn(32, 4, generator=g)
+    # policy term: gradient on the mean network only (not log-std, value or discriminator)
+    x, delta = policy_smoothness_term(policy.net, obs, cfg, g)
+    assert bool((delta.norm(dim=1) <= cfg.eps + 1e-6).all())
+    r_pi = policy_smoothness(policy.net, x, delta, 1.0)
+    r_pi.backward()
+    assert float(r_pi.detach()) > 0
+    named = dict(policy.net.mean_net.named_parameters())
+    last_bias = list(named)[-1]  # μ(s) − μ(s̃) does not depend on the output bias
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for k, p in named.items() if k != last_bias)
+    assert float(named[last_bias].grad.abs().sum()) == 0.0
+    assert policy.net.log_std.grad is None
+    assert all(p.grad is None for p in list(value.parameters()) + list(disc.parameters()))
+    # cost term: gradient on the discriminator only
+    policy.zero_grad()
+    mix_obs, mix_act = mixed_pairs(
+        obs, torch.randn(32, 2, generator=g), obs + 1, torch.randn(32, 2, generator=g), 64, g
+    )
+    r_c = cost_smoothness(disc, mix_obs, mix_act, cfg, g)
+    r_c.backward()
+    assert float(r_c.detach()) > 0
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in disc.net.parameters())
+    assert all(p.grad is None or p.grad.abs().sum() == 0 for p in policy.parameters())
+
+
+def test_mixed_pairs_lie_between_expert_and_agent_rows():
+    g = torch.Generator().manual_seed(0)
+    agent = torch.zeros(10, 3)
+    expert = torch.ones(5, 3)
+    obs, act = mixed_pairs(agent, torch.zeros(10, 1), expert, torch.ones(5, 1), 200, g)
+    assert obs.shape == (200, 3) and act.shape == (200, 1)
+    zeta = obs[:, 0]
+    assert bool((zeta >= 0).all() and (zeta < 1).all()) and float(zeta.std()) > 0.2  # ζ ~ U[0, 1)
+    torch.testing.assert_close(obs, zeta[:, None].expand(-1, 3))  # the same ζ for a pair's s and a
+    torch.testing.assert_close(act[:, 0], zeta)
+
+
+@pytest.fixture(scope="module")
+def one_iteration_runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("gail")
+    demos = _demos(root / "demos.npz")
+    runs = {}
+    for name, l1, l2 in (("gail", 0.0, 0.0), ("pol", 1.0, 0.0), ("cost", 0.0, 10.0)):
+        runs[name] = train(_tiny(demos, l1, l2), root / name, progress=False)
+    return demos, runs
+
+
+def test_lambda1_changes_policy_update_only(one_iteration_runs):
+    _, runs = one_iteration_runs
+    base, pol = _state(runs["gail"]), _state(runs["pol"])
+    assert not _same(base["policy"], pol["policy"])
+    assert _same(base["disc"], pol["disc"])
+    assert _same(base["value"], pol["value"])
+    assert read_jsonl(runs["pol"] / "metrics.jsonl")[0]["policy_reg"] > 0
+
+
+def test_lambda2_changes_discriminator_update_only(one_iteration_runs):
+    _, runs = one_iteration_runs
+    base, cost = _state(runs["gail"]), _state(runs["cost"])
+    assert _same(base["policy"], cost["policy"])
+    assert _same(base["value"], cost["value"])
+    assert not _same(base["disc"], cost["disc"])
+    assert read_jsonl(runs["cost"] / "metrics.jsonl")[0]["cost_reg"] > 0
+
+
+def test_spacil_with_zero_lambdas_is_exactly_gail(one_iteration_runs, tmp_path):
+    from smoothpolicy.cli import main
+
+    demos, runs = one_iteration_runs
+    common = [
+        "--env",
+        ENV,
+        "--demos",
+        demos,
+        "--seed",
+        "3",
+        "--iterations",
+        "1",
+        "--batch-size",
+        "400",
+        "--no-progress",
+    ]
+    sets = [
+        "--set",
+        "trpo.num_envs=2",
+        "--set",
+        "trpo.policy_hidden=16,16",
+        "--set",
+        "trpo.value_hidden=16",
+        "--set",
+        "trpo.eval_episodes=1",
+        "--set",
+        "trpo.value_epochs=1",
+        "--set",
+        "final_eval_episodes=0",
+        "--set",
+        "disc_updates=2",
+        "--set",
+        "trpo.eval_every=1",
+    ]
+    assert main(["train", "gail", *common, *sets, "--out", str(tmp_path / "g")]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "spacil",
+                *common,
+                *sets,
+                "--lambda1",
+                "0",
+                "--lambda2",
+                "0",
+                "--out",
+                str(tmp_path / "s"),
+            ]
+        )
+        == 0
+    )
+    g, s = _state(tmp_path / "g"), _state(tmp_path / "s")
+    for key in ("policy", "value", "disc"):
+        assert _same(g[key], s[key]), key
+    # and both equal the library run with the same settings
+    ref = _state(runs["gail"])
+    for key in ("policy", "value", "disc"):
+        assert _same(g[key], ref[key]), key
+
+
+def test_presets_follow_table3():
+    sp = gail_preset("paper", "Reacher-v5", smooth=True)
+    assert (sp.lambda1, sp.lambda2, sp.eps, sp.pgd_step) == (0.01, 0.001, 0.01, 0.02)
+    assert sp.trpo.batch_size == 5000 and sp.trpo.iterations == 200 and sp.trpo.gamma == 0.99
+    hp = gail_preset("paper", "Hopper-v5", smooth=True)
+    assert (hp.lambda1, hp.lambda2) == (0.001, 0.001)
+    assert hp.trpo.batch_size == 50000 and hp.trpo.iterations == 500 and hp.trpo.gae_lambda == 0.99
+    assert hp.trpo.policy_hidden == (400, 300) and hp.disc_hidden == (100, 100) and hp.disc_lr == 0.01
+    g = gail_preset("quick", "Hopper-v5", smooth=False)
+    assert (g.lambda1, g.lambda2) == (0.0, 0.0) and g.algorithm == "gail"
+    assert replace(g, lambda2=0.1).algorithm == "spacil"
+
+
+def test_demonstrations_for_another_env_are_refused(one_iteration_runs, tmp_path):
+    demos, _ = one_iteration_runs
+    cfg = _tiny(demos)
+    with pytest.raises(
+        UsageError, match="holds 'InvertedPendulum-v5' demonstrations but --env is 'Hopper-v5'"
+    ):
+        train(replace(cfg, trpo=replace(cfg.trpo, env_id="Hopper-v5")), tmp_path / "x", progress=False)
+    with pytest.raises(UsageError, match="--demos is required"):
+        train(replace(cfg, demos=""), tmp_path / "y", progress=False)
+
+
+def test_gail_resume_and_final_evaluation(one_iteration_runs, tmp_path):
+    demos, _ = one_iteration_runs
+    cfg = replace(_tiny(demos, 0.1, 0.1, iterations=1), final_eval_episodes=2, j_trajectories=2)
+    run = train(cfg, tmp_path / "r", progress=False)
+    run = train(
+        replace(cfg, trpo=replace(cfg.trpo, iterations=2)), tmp_path / "r", resume=True, progress=False
+    )
+    assert [r["iteration"] for r in read_jsonl(run / "metrics.jsonl")] == [1, 2]
+    import json
+
+    final = json.loads((run / "eval-final.json").read_text())
+    assert final["episodes"] == 2 and final["j_trajectories"] == 2 and final["J"] > 0
+    assert final["algorithm"] == "spacil"
