@@ -23,6 +23,7 @@ from typing import Any, Literal
 import numpy as np
 
 from smoothpolicy.tasks import Task
+from smoothpolicy.trajopt import problem as _problem_mod
 from smoothpolicy.trajopt.problem import SolverSettings, task_problem
 
 Backend = Literal["local", "ray"]
@@ -135,9 +136,12 @@ def _run_job(task: Task, job: _Job) -> dict[str, np.ndarray]:
     for r in range(n):
         if job.crash_once is not None and int(job.indices[r]) == job.crash_once[0]:
             flag = job.crash_once[1]
-            if not os.path.exists(flag):  # test hook: die once, abruptly, on this problem
-                with open(flag, "w") as fh:
-                    fh.write(str(os.getpid()))
+            if not os.path.exists(flag):  # test hook: die abruptly on this problem, once per flag file
+                try:
+                    with open(flag, "w") as fh:
+                        fh.write(str(os.getpid()))
+                except OSError:  # an uncreatable flag: die every time
+                    pass
                 os._exit(17)
         sol = prob.solve(
             job.x0s[r],
@@ -151,7 +155,16 @@ def _run_job(task: Task, job: _Job) -> dict[str, np.ndarray]:
             settings=job.settings,
         )
         X[r], U[r], costs[r], iters[r], status[r] = sol.X, sol.U, sol.cost, sol.iterations, sol.status
-    return {"indices": job.indices, "X": X, "U": U, "costs": costs, "iterations": iters, "status": status}
+    return {
+        "indices": job.indices,
+        "X": X,
+        "U": U,
+        "costs": costs,
+        "iterations": iters,
+        "status": status,
+        "pid": os.getpid(),
+        "builds": _problem_mod.BUILDS["count"],
+    }
 
 
 # ------------------------------------------------------------------------------------ input checks
@@ -295,6 +308,7 @@ class TrajoptPool:
         self._ctx = mp.get_context(start_method)
         self._workers: list[_Worker] = []
         self.restarts = 0  # workers replaced after dying (for tests and logs)
+        self.builds: dict[int, int] = {}  # worker pid -> problems built in it so far
 
     @property
     def in_process(self) -> bool:
@@ -347,6 +361,8 @@ class TrajoptPool:
                     bar.update(out.add(_run_job(task, job)))
             else:
                 for res in self._run(task, deque(_chunks(full, self.n_workers, chunk_size))):
+                    if "pid" in res:
+                        self.builds[int(res["pid"])] = int(res["builds"])
                     bar.update(out.add(res))
         return out.result()
 

@@ -272,6 +272,7 @@ class TaskProblem:
 
 
 _PROBLEMS: dict[Task, TaskProblem] = {}
+BUILDS = {"count": 0}  # TaskProblem constructions in this process (tests check the reuse)
 
 
 def task_problem(task: Task) -> TaskProblem:
@@ -279,4 +280,5 @@ def task_problem(task: Task) -> TaskProblem:
     prob = _PROBLEMS.get(task)
     if prob is None:
         prob = _PROBLEMS[task] = TaskProblem(task)
+        BUILDS["count"] += 1
     return prob
