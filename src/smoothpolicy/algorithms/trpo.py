@@ -81,7 +81,7 @@ class TRPOConfig:
     damping: float = 0.01
     cg_iters: int = 10
     line_search_steps: int = 10
-    line_search_shrink: float = 0.5
+    line_search_shrink: float = 0.8
     normalize_advantage: bool = True
     policy_hidden: tuple[int, ...] = (400, 300)
     value_hidden: tuple[int, ...] = (100, 100)
