@@ -444,6 +444,7 @@ def train(
     *,
     resume: bool = False,
     progress: bool = True,
+    verbose: bool = True,
     pool: TrajoptPool | None = None,
     on_phase: Callable[[int, str], None] | None = None,
 ) -> RunResult:
@@ -455,6 +456,7 @@ def train(
         resume: continue the run in ``out_dir`` from its last checkpoint; the result equals that of an
             uninterrupted run with the same configuration.
         progress: show progress bars.
+        verbose: print one line per iteration.
         pool: an open :class:`TrajoptPool` to reuse (else one is opened for the run).
         on_phase: called as ``on_phase(iteration, phase)`` before each phase (``to``, ``policy``, ``pl``,
             ``dual``); tests use it to interrupt a run at a chosen point.
@@ -583,7 +585,7 @@ def train(
                 writer.flush()
             _save_checkpoint(out, state, policy)
             save_policy(policy, out / "policy.pt")
-            if progress:
+            if verbose:
                 print(f"[{cfg.algorithm}] iteration {p + 1}/{max_iter}: Q_BC {record.q_bc:.4g}, reg {record.reg:.3g}, "
                       f"primal {primal:.3g}, dual {dual:.3g}, TO {t_to:.1f}s, policy {t_policy:.1f}s", flush=True)  # fmt: skip
     finally:
