@@ -231,3 +231,43 @@ def test_trpo_resume_continues_and_refuses_foreign_folder(tmp_path):
     train(replace(cfg, iterations=3), tmp_path / "r", resume=True, progress=False)  # extend by one
     assert [r["iteration"] for r in read_jsonl(tmp_path / "r" / "metrics.jsonl")] == [1, 2, 3]
     assert torch.load(tmp_path / "r" / "checkpoint.pt", weights_only=True)["iteration"] == 3
+
+
+def test_run_episodes_does_not_depend_on_num_envs():
+    from smoothpolicy.sim.gym_utils import run_episodes
+
+    def policy(o):
+        return 0.5 * o[:, :1]
+
+    a = run_episodes(policy, "InvertedPendulum-v5", 5, seed=3, num_envs=1)
+    b = run_episodes(policy, "InvertedPendulum-v5", 5, seed=3, num_envs=4)
+    np.testing.assert_array_equal(a.returns, b.returns)
+    for x, y in zip(a.obs, b.obs):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_vec_sampler_segments_and_episode_ends():
+    from smoothpolicy.sim.gym_utils import VecSampler
+
+    sampler = VecSampler("InvertedPendulum-v5", num_envs=3, seed=0)
+    rng = np.random.default_rng(0)
+    batch = sampler.sample(lambda o: rng.normal(size=(o.shape[0], 1)) * 3, 100)
+    sampler.close()
+    per_env = 34  # ceil(100 / 3)
+    assert batch.size == 3 * per_env
+    ends = batch.end.reshape(3, per_env)
+    assert bool(ends[:, -1].all())  # each environment's segment ends at the batch end
+    assert bool((batch.terminated <= batch.end).all())
+    # within a segment, the next observation is the following observation unless the episode ended
+    obs, nxt = batch.obs.reshape(3, per_env, -1), batch.next_obs.reshape(3, per_env, -1)
+    cont = ~ends[:, :-1]
+    np.testing.assert_array_equal(nxt[:, :-1][cont], obs[:, 1:][cont])
+    assert np.abs(batch.act_env).max() <= 3.0 and np.abs(batch.act).max() > 3.0  # clipped for the env only
+
+
+def test_bad_env_id_is_a_clear_usage_error():
+    from smoothpolicy.sim.gym_utils import check_env_id, make_env
+
+    with pytest.raises(UsageError, match="'Hoper-v5' is not a registered Gymnasium environment; use one of"):
+        make_env("Hoper-v5")
+    assert check_env_id("Hopper-v5") == "Hopper-v5"
