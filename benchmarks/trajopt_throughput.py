@@ -1,0 +1,192 @@
+"""Trajectory-optimization throughput: trajectories per second, cold and warm-started.
+
+Compares, for kuka7-reach (T=200) and kuka3-reach (T=300):
+
+(a) ``solve_many(workers=1)`` (in-process) against a bare loop of Crocoddyl BoxFDDP solves of the
+    same problems, written here directly against Crocoddyl (the wrapper's overhead);
+(b) a persistent 2-worker ``TrajoptPool`` against 1 worker (and a temporary pool, start-up included);
+(c) the Ray backend on a local 2-CPU Ray instance against the local backend.
+
+"cold" = cold start (constant state, gravity-compensating torques); "warm" = warm-started from the
+cold solutions of the same problems (what an ADMM iteration does, with unchanged references).
+Each figure is the best of ``--repeats`` runs (the machine may be shared).
+
+    python benchmarks/trajopt_throughput.py [--num 64] [--repeats 3] [--no-ray]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+
+import numpy as np
+
+from smoothpolicy.tasks import make_task
+from smoothpolicy.trajopt import SolverSettings, TrajoptPool, solve_many
+
+
+def bare_crocoddyl(task, settings):
+    """A hand-written Crocoddyl problem identical to trajopt's (no ADMM terms), and its solve loop."""
+    import crocoddyl
+    import pinocchio
+
+    model = pinocchio.buildModelFromXML(task.robot_description())
+    state = crocoddyl.StateMultibody(model)
+    act = crocoddyl.ActuationModelFull(state)
+    nv, nx = task.nv, task.nx
+    lb, ub = task.control_limits
+    goal_res = []
+
+    def knot(terminal):
+        costs = crocoddyl.CostModelSum(state, nv)
+        w = np.asarray(task.terminal_state_weights if terminal else task.state_weights, dtype=float)
+        r = crocoddyl.ResidualModelState(state, np.zeros(nx), nv)
+        goal_res.append(r)
+        costs.addCost(
+            "goal", crocoddyl.CostModelResidual(state, crocoddyl.ActivationModelWeightedQuad(w), r), 1.0
+        )
+        if not terminal:
+            wu = np.asarray(task.control_weights, dtype=float)
+            costs.addCost(
+                "control",
+                crocoddyl.CostModelResidual(
+                    state,
+                    crocoddyl.ActivationModelWeightedQuad(wu),
+                    crocoddyl.ResidualModelControl(state, nv),
+                ),
+                1.0,
+            )
+        dam = crocoddyl.DifferentialActionModelFreeFwdDynamics(state, act, costs)
+        if not terminal:
+            dam.u_lb, dam.u_ub = lb, ub
+        return crocoddyl.IntegratedActionModelEuler(dam, 0.0 if terminal else task.dt)
+
+    problem = crocoddyl.ShootingProblem(np.zeros(nx), [knot(False) for _ in range(task.T)], knot(True))
+    problem.nthreads = 1
+    solver = crocoddyl.SolverBoxFDDP(problem)
+    solver.th_stop = settings.th_stop
+    data = model.createData()
+
+    def solve_all(x0s, goals, warm=None):
+        X = np.empty((len(x0s), task.T + 1, nx))
+        U = np.empty((len(x0s), task.T, task.nu))
+        costs = np.empty(len(x0s))
+        for i, (x0, g) in enumerate(zip(x0s, goals)):
+            problem.x0 = x0
+            xg = np.concatenate([g, np.zeros(nv)])
+            for r in goal_res:
+                r.reference = xg
+            if warm is None:
+                u = np.clip(pinocchio.computeGeneralizedGravity(model, data, x0[: task.nq]), lb, ub)
+                xs, us = [x0] * (task.T + 1), [u] * task.T
+            else:
+                xs, us = list(warm[0][i]), list(warm[1][i])
+            solver.solve(xs, us, settings.max_iter, False, settings.init_reg)
+            X[i], U[i], costs[i] = np.array(solver.xs), np.array(solver.us), solver.cost
+        return X, U, costs
+
+    return solve_all
+
+
+def best_rate(fn, n, repeats):
+    best = float("inf")
+    out = None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return n / best, out
+
+
+def measure(name, args, settings):
+    """All figures of one task (a dict)."""
+    task = make_task(name)
+    rng = np.random.default_rng(0)
+    x0s, goals = task.sample_initial_states(args.num, rng), task.sample_goals(args.num, rng)
+    bare = bare_crocoddyl(task, settings)
+    bare(x0s[:1], goals[:1])  # build/warm-up
+    r_bare_cold, (Xb, Ub, cb) = best_rate(lambda: bare(x0s, goals), args.num, args.repeats)
+    r_bare_warm, _ = best_rate(lambda: bare(x0s, goals, (Xb, Ub)), args.num, args.repeats)
+    solve_many(task, x0s[:1], goals[:1], workers=1)  # build the in-process problem
+    r1_cold, res1 = best_rate(lambda: solve_many(task, x0s, goals, workers=1), args.num, args.repeats)
+    r1_warm, _ = best_rate(
+        lambda: solve_many(task, x0s, goals, workers=1, warm_start=res1), args.num, args.repeats
+    )
+    assert np.allclose(res1.costs, cb, rtol=1e-9), "the bare loop solves a different problem"
+    with TrajoptPool(2) as pool:
+        solve_many(task, x0s[:4], goals[:4], pool=pool)  # start the workers, build their problems
+        r2_cold, res2 = best_rate(lambda: solve_many(task, x0s, goals, pool=pool), args.num, args.repeats)
+        r2_warm, _ = best_rate(
+            lambda: solve_many(task, x0s, goals, pool=pool, warm_start=res1), args.num, args.repeats
+        )
+    assert np.array_equal(res2.X, res1.X)
+    r2_tmp, _ = best_rate(lambda: solve_many(task, x0s, goals, workers=2), args.num, 1)
+    row = {
+        "task": name,
+        "T": task.T,
+        "bare_cold": r_bare_cold,
+        "bare_warm": r_bare_warm,
+        "w1_cold": r1_cold,
+        "w1_warm": r1_warm,
+        "w2_cold": r2_cold,
+        "w2_warm": r2_warm,
+        "w2_tmp_cold": r2_tmp,
+        "iters": float(res1.iterations.mean()),
+    }
+    if not args.no_ray:
+        import ray
+
+        if not ray.is_initialized():
+            ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+        solve_many(task, x0s[:4], goals[:4], backend="ray")  # warm the Ray workers
+        row["ray_cold"], resr = best_rate(
+            lambda: solve_many(task, x0s, goals, backend="ray"), args.num, args.repeats
+        )
+        row["ray_warm"], _ = best_rate(
+            lambda: solve_many(task, x0s, goals, backend="ray", warm_start=res1), args.num, args.repeats
+        )
+        assert np.array_equal(resr.X, res1.X)
+    return row
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--num", type=int, default=64, help="problems per measurement")
+    ap.add_argument("--repeats", type=int, default=3, help="best of this many runs")
+    ap.add_argument("--tasks", default="kuka7-reach,kuka3-reach")
+    ap.add_argument("--no-ray", action="store_true", help="skip the Ray measurements")
+    args = ap.parse_args()
+    settings = SolverSettings()
+    rows = []
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs; N={args.num}")
+    for name in args.tasks.split(","):
+        rows.append(measure(name, args, settings))
+
+    print()
+    print("trajectories per second (best of repeats); overhead = bare / ours - 1; speed-up = 2 workers / 1")
+    head = "| task (T) | start | bare Crocoddyl loop | solve_many 1 worker | overhead | 2 workers (pool) | speed-up |"
+    if not args.no_ray:
+        head += " Ray 2 CPUs | Ray / local 2 |"
+    print(head)
+    print("|" + "---|" * (head.count("|") - 1))
+    for r in rows:
+        for start in ("cold", "warm"):
+            line = (
+                f"| {r['task']} ({r['T']}) | {start} | {r[f'bare_{start}']:.1f} | {r[f'w1_{start}']:.1f} | "
+                f"{100 * (r[f'bare_{start}'] / r[f'w1_{start}'] - 1):+.1f}% | {r[f'w2_{start}']:.1f} | "
+                f"{r[f'w2_{start}'] / r[f'w1_{start}']:.2f}x |"
+            )
+            if not args.no_ray:
+                line += f" {r[f'ray_{start}']:.1f} | {r[f'ray_{start}'] / r[f'w2_{start}']:.2f}x |"
+            print(line)
+    for r in rows:
+        print(
+            f"{r['task']}: mean BoxFDDP iterations (cold) {r['iters']:.1f}; "
+            f"2 workers with a temporary pool (process start-up included): {r['w2_tmp_cold']:.1f} traj/s"
+        )
+
+
+if __name__ == "__main__":
+    main()
