@@ -301,3 +301,47 @@ def test_gail_resume_and_final_evaluation(one_iteration_runs, tmp_path):
     final = json.loads((run / "eval-final.json").read_text())
     assert final["episodes"] == 2 and final["j_trajectories"] == 2 and final["J"] > 0
     assert final["algorithm"] == "spacil"
+
+
+def test_ctrl_c_saves_and_resume_continues(one_iteration_runs, tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    demos, _ = one_iteration_runs
+    out = tmp_path / "run"
+    argv = [sys.executable, "-m", "smoothpolicy.cli", "train", "gail", "--env", ENV, "--demos", demos]
+    argv += ["--out", str(out), "--iterations", "1000", "--batch-size", "200", "--no-progress"]
+    argv += ["--set", "trpo.num_envs=1", "--set", "trpo.policy_hidden=8", "--set", "trpo.value_hidden=8"]
+    argv += [
+        "--set",
+        "trpo.value_epochs=1",
+        "--set",
+        "final_eval_episodes=0",
+        "--set",
+        "trpo.eval_every=1000",
+    ]
+    proc = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / "checkpoint.pt").exists() and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.1)
+        assert (out / "checkpoint.pt").exists()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "interrupted" in err
+    assert (out / "policy-last.pt").is_file()
+    done = torch.load(out / "checkpoint.pt", weights_only=True)["iteration"]
+    rows = read_jsonl(out / "metrics.jsonl")
+    assert len(rows) >= done >= 1
+    from smoothpolicy.cli import main
+
+    argv2 = [a for a in argv[3:] if a != "1000"]
+    argv2[argv2.index("--iterations") + 1 : argv2.index("--iterations") + 1] = [str(done + 1)]
+    assert main([*argv2, "--resume"]) == 0
+    assert [r["iteration"] for r in read_jsonl(out / "metrics.jsonl")] == list(range(1, done + 2))
