@@ -250,6 +250,9 @@ def _progress_bar(task: Task, N: int, progress: bool):
 # -------------------------------------------------------------------------------------- local pool
 def _worker_main(conn: Connection) -> None:  # pragma: no cover - runs in the child process
     """Worker loop: receive ``(task, job)``, send back ``("ok", result)`` or ``("error", message)``."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle (it stops the pool)
     while True:
         try:
             msg = conn.recv()
