@@ -161,6 +161,7 @@ def main() -> None:
     settings = SolverSettings()
     rows = []
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs; N={args.num}")
+    print("load average at start (1, 5, 15 min): " + ", ".join(f"{v:.2f}" for v in os.getloadavg()))
     for name in args.tasks.split(","):
         rows.append(measure(name, args, settings))
 
@@ -181,6 +182,7 @@ def main() -> None:
             if not args.no_ray:
                 line += f" {r[f'ray_{start}']:.1f} | {r[f'ray_{start}'] / r[f'w2_{start}']:.2f}x |"
             print(line)
+    print("load average at end (1, 5, 15 min): " + ", ".join(f"{v:.2f}" for v in os.getloadavg()))
     for r in rows:
         print(
             f"{r['task']}: mean BoxFDDP iterations (cold) {r['iters']:.1f}; "
