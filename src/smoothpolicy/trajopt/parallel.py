@@ -545,7 +545,8 @@ def solve_many(
             progress=progress,
             chunk_size=chunk_size,
         )
-    with TrajoptPool(workers) as tmp:
+    n = int(os.cpu_count() or 1) if workers is None else int(workers)
+    with TrajoptPool(min(n, max(1, len(np.asarray(x0s))))) as tmp:  # no more processes than problems
         return tmp.solve(
             task,
             x0s,
