@@ -446,10 +446,217 @@ def _cmd_perturb_check(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- `smoothpolicy evaluate`, `smoothpolicy compare`, `smoothpolicy train ppo` (robustness protocol) ---------
+_EVAL_EPILOG = """\
+examples:
+  smoothpolicy evaluate runs/kuka3-sar --episodes 100 --disturbance none
+  smoothpolicy evaluate runs/kuka3-sar --disturbance sensor:0.01 --seed 0
+  smoothpolicy evaluate runs/kuka3-sar --disturbance transition:0.01,mass:-0.25
+
+Disturbances (VERONICA §4): none; sensor:ZETA (uniform noise in an l-inf ball of radius ZETA on the
+observed state); transition:ZETA (the same noise added to the state after every step); mass:DELTA (every
+link DELTA kg heavier, e.g. mass:-0.25). The TO baseline (optimal controls of the same initial states
+replayed in MuJoCo, undisturbed) defines stability (cost <= 2 x its max cost); it is cached in --cache.
+"""
+
+
+def _add_eval_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--episodes", type=int, default=100, help="initial states (and goals) per disturbance")
+    p.add_argument("--seed", type=int, default=0, help="seed of the initial states, goals and noise (paired)")
+    p.add_argument(
+        "--cache",
+        default=None,
+        help="folder of the cached TO baseline (default: <parent of the first run>/.to-baseline)",
+    )
+    p.add_argument(
+        "--workers", type=int, default=None, help="TO worker processes for the baseline (0: in process)"
+    )
+    p.add_argument("--no-progress", action="store_true", help="hide progress bars")
+
+
+def _add_evaluate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "evaluate",
+        help="robustness evaluation of a run's policy in MuJoCo (writes RUN/eval-<disturbance>.json)",
+        formatter_class=_Formatter,
+        description="Roll the run's policy out from --episodes seeded initial states under a disturbance and write "
+        "per-episode cost, task error and stability plus a summary (task error mean ± std and median, cost "
+        "percentiles, unstable count, smoothness metrics) to RUN/eval-<disturbance>.json.",
+        epilog=_EVAL_EPILOG,
+    )
+    p.add_argument("run", help="run folder (config.json and policy.pt)")
+    p.add_argument(
+        "--disturbance",
+        default="none",
+        help="none | sensor:ZETA | transition:ZETA | mass:DELTA (comma-separated for several)",
+    )
+    _add_eval_options(p)
+    p.set_defaults(func=_cmd_evaluate)
+
+
+def _eval_setup(args: argparse.Namespace, runs: Sequence[str], labels: Sequence[str]):
+    from pathlib import Path
+
+    from smoothpolicy.algorithms.baselines import load_or_compute_baseline
+    from smoothpolicy.evaluation import load_run
+    from smoothpolicy.sim.disturbances import parse_disturbance
+
+    if args.episodes < 1:
+        raise UsageError(f"--episodes {args.episodes} must be a positive integer.")
+    if args.workers is not None and args.workers < 0:
+        raise UsageError(f"--workers {args.workers} must be >= 0 (0: solve in this process).")
+    disturbances = [parse_disturbance(s) for s in labels]
+    infos = [load_run(r) for r in runs]
+    tasks = sorted({i.task.key for i in infos})
+    if len(tasks) != 1:
+        raise UsageError(
+            f"the runs were trained on different tasks ({', '.join(tasks)}); compare runs of one task."
+        )
+    cache = Path(args.cache) if args.cache else infos[0].path.resolve().parent / ".to-baseline"
+    baseline, path, computed = load_or_compute_baseline(
+        infos[0].task, args.episodes, args.seed, cache, workers=args.workers, progress=not args.no_progress
+    )
+    print(f"TO baseline {'computed and cached' if computed else 'reused'}: {path}", flush=True)
+    return infos, disturbances, baseline, path
+
+
+def _print_eval(name: str, label: str, rec: dict, path) -> None:
+    s = rec["summary"]
+    print(
+        f"{name} [{label}]: task error {s['task_error_mean']:.4g} ± {s['task_error_std']:.4g} m "
+        f"(median {s['task_error_median']:.4g}), unstable {s.get('unstable')}/{rec['num_episodes']}, "
+        f"J {s['J']:.4g} -> {path}",
+        flush=True,
+    )
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from smoothpolicy.evaluation import evaluate_run
+
+    labels = [s for s in args.disturbance.split(",") if s.strip()] or ["none"]
+    infos, disturbances, baseline, _ = _eval_setup(args, [args.run], labels)
+    for d in disturbances:
+        path, rec = evaluate_run(infos[0].path, d, baseline, seed=args.seed)
+        _print_eval(infos[0].name, d.label, rec, path)
+    return 0
+
+
+def _add_compare(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "compare",
+        help="compare runs: evaluate (or reuse) under every disturbance, write a Markdown report with figures",
+        formatter_class=_Formatter,
+        description="Evaluate every run (reusing eval-*.json files of the same policy and settings) under none, "
+        "sensor:ZETA, transition:ZETA and mass:DELTA, then write OUT/report.md with the task-error table "
+        "(VERONICA Table 1 layout), stability, smoothness, and PNG figures (cost percentiles with the TO "
+        "baseline, torque profiles, Q_BC per ADMM iteration, PPO learning curve).",
+        epilog="example:\n  smoothpolicy compare runs/kuka3-none runs/kuka3-gaussian runs/kuka3-ar runs/kuka3-sar "
+        "runs/kuka3-ppo --out reports/kuka3",
+    )
+    p.add_argument("runs", nargs="+", help="run folders of one task")
+    p.add_argument("--out", required=True, help="report folder to write")
+    p.add_argument(
+        "--zeta", type=float, default=0.01, help="noise radius of the sensor and transition disturbances"
+    )
+    p.add_argument("--mass", type=float, default=-0.25, help="link-mass change (kg) of the model mismatch")
+    p.add_argument("--title", default=None, help="report title")
+    _add_eval_options(p)
+    p.set_defaults(func=_cmd_compare)
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from smoothpolicy.evaluation import evaluate_run
+    from smoothpolicy.reporting import write_report
+    from smoothpolicy.runio import ensure_writable_dir
+
+    if not args.zeta >= 0:
+        raise UsageError(f"--zeta {args.zeta} must be a noise radius >= 0.")
+    labels = ["none", f"sensor:{args.zeta:g}", f"transition:{args.zeta:g}", f"mass:{args.mass:g}"]
+    out = ensure_writable_dir(args.out)
+    infos, disturbances, baseline, bpath = _eval_setup(args, args.runs, labels)
+    names = [i.name for i in infos]
+    if len(set(names)) != len(names):
+        raise UsageError(
+            f"run folders must have distinct names (they label the report's columns), got {names}."
+        )
+    for info in infos:
+        for d in disturbances:
+            path, rec = evaluate_run(info.path, d, baseline, seed=args.seed, reuse=True)
+            _print_eval(info.name, d.label, rec, path)
+    report = write_report(
+        [i.path for i in infos], out, [d.label for d in disturbances], bpath, title=args.title
+    )
+    print(f"report: {report}")
+    return 0
+
+
+def _add_train_ppo(tsub: argparse._SubParsersAction, name: str) -> None:
+    p = tsub.add_parser(
+        name,
+        help="PPO baseline (Stable-Baselines3) on the task's Gymnasium environment",
+        formatter_class=_Formatter,
+        description="Train Stable-Baselines3 PPO on smoothpolicy/<Task>-v0 (reward = -step cost, horizon T) and "
+        "write a run folder (config.json, metrics.jsonl, policy.pt as a smoothpolicy policy, sb3_model.zip) that "
+        "evaluate and compare accept. --match-samples RUN sets --steps to that run's num_trajectories x T x "
+        "ADMM iterations run (VERONICA Fig. 5 at equal sample count).",
+        epilog="examples:\n  smoothpolicy train ppo --task kuka3-reach --steps 200000 --out runs/kuka3-ppo\n"
+        "  smoothpolicy train ppo --match-samples runs/kuka3-sar --out runs/kuka3-ppo",
+    )
+    p.add_argument("--task", default=None, help="task name (default: the task of --match-samples)")
+    p.add_argument("--steps", type=int, default=None, help="environment steps (default 100000)")
+    p.add_argument(
+        "--match-samples", default=None, metavar="RUN", help="set --steps from a VERONICA/BC run folder"
+    )
+    p.add_argument("--out", required=True, help="run folder to write")
+    p.add_argument("--seed", type=int, default=0, help="seed")
+    p.add_argument("--n-envs", type=int, default=None, help="environment copies (default 4)")
+    p.add_argument("--learning-rate", type=float, default=None, help="Adam step size (default 3e-4)")
+    p.add_argument("--gamma", type=float, default=None, help="discount (default 0.995)")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.set_defaults(func=_cmd_train_ppo)
+
+
+def _cmd_train_ppo(args: argparse.Namespace) -> int:
+    from smoothpolicy.algorithms import ppo
+
+    steps, task = args.steps, args.task
+    if args.match_samples:
+        if steps is not None:
+            raise UsageError("give either --steps or --match-samples, not both.")
+        steps, details = ppo.matched_steps(args.match_samples)
+        if task is not None and task != details["task"]:
+            raise UsageError(f"--task {task!r} differs from the task {details['task']!r} of --match-samples.")
+        task = details["task"]
+        print(
+            f"equal sample count: {details['num_trajectories']} trajectories x T={details['T']} x "
+            f"{details['iterations']} iteration(s) = {steps} steps",
+            flush=True,
+        )
+    if task is None:
+        raise UsageError("--task is required (or --match-samples RUN to take the task of that run).")
+    cfg = ppo.with_overrides(
+        ppo.PPOConfig(task=task), steps=steps, seed=args.seed, n_envs=args.n_envs,
+        learning_rate=args.learning_rate, gamma=args.gamma, matched_run=args.match_samples,
+    )  # fmt: skip
+    result = ppo.train(cfg, args.out, progress=not args.no_progress)
+    print(f"policy:  {result.out_dir / 'policy.pt'}  (SB3 model: {result.out_dir / 'sb3_model.zip'})")
+    if result.interrupted:
+        print(
+            f"interrupted after {result.timesteps} steps; the policy of the last update is saved.",
+            file=sys.stderr,
+        )
+        return 130
+    return 0
+
+
+_TRAIN_COMMANDS.append(("ppo", _add_train_ppo))
+
+
 # Sub-commands are registered here in the order `--help` lists them.
 _COMMANDS = [_add_tasks]
 _COMMANDS += [_add_trajopt]
 _COMMANDS += [_add_expert, _add_demos, _add_train, _add_perturb_check]
+_COMMANDS += [_add_evaluate, _add_compare]
 
 
 def build_parser() -> argparse.ArgumentParser:

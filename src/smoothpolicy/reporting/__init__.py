@@ -1,1 +1,27 @@
-"""reporting layer (see DESIGN.md)."""
+"""reporting layer (see DESIGN.md): reads run folders only and writes Markdown tables and PNG figures."""
+
+from smoothpolicy.reporting.report import (
+    MethodData,
+    mean_pm_std,
+    read_baseline,
+    read_method,
+    row_name,
+    sci,
+    smoothness_table,
+    stability_table,
+    task_error_table,
+    write_report,
+)
+
+__all__ = [
+    "MethodData",
+    "mean_pm_std",
+    "read_baseline",
+    "read_method",
+    "row_name",
+    "sci",
+    "smoothness_table",
+    "stability_table",
+    "task_error_table",
+    "write_report",
+]

@@ -1,0 +1,315 @@
+"""PPO baseline (VERONICA Fig. 5): Stable-Baselines3 PPO on the task's own Gymnasium environment.
+
+The environment is ``smoothpolicy/<Name>-v0`` (MuJoCo, reward = −step cost, horizon ``task.T``, terminal
+cost in the last step), with two wrappers that do not change the task: ``RescaleAction`` maps PPO's
+``[-1, 1]`` actions to the control limits (a Gaussian with unit std on a ±320 N m range would not
+learn), and ``VecNormalize`` normalizes observations (and rewards, for the value function only).
+
+After training, the SB3 actor's mean network is copied into a smoothpolicy :class:`ControlPolicy`
+(``make_policy("mlp", ...)``): the observation statistics go into its normalizer (same formula as
+VecNormalize: ``clip((obs − mean)/sqrt(var + 1e-8), ±10)``), the hidden layers are copied, and the
+action rescaling is folded into the last layer (``W' = diag(h) W``, ``b' = h b + c`` with ``c, h`` the
+centre and half-range of the limits); the policy clamps to the limits as SB3 clips to ``[-1, 1]``. So
+``policy.pt`` acts exactly like SB3's deterministic policy and ``evaluate``/``compare`` accept the folder.
+The run folder also keeps ``sb3_model.zip`` and ``vecnormalize.pkl``.
+
+Note: SB3 seeds Python's, numpy's and torch's global generators from ``seed`` (its own ``set_random_seed``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import math
+import pickle
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import torch
+
+from smoothpolicy import __version__
+from smoothpolicy.policies import ControlPolicy, make_policy, save_policy
+from smoothpolicy.runio import (
+    UsageError,
+    append_jsonl,
+    atomic_write_bytes,
+    atomic_write_json,
+    ensure_writable_dir,
+)
+from smoothpolicy.tasks import TASKS, Task, make_task
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """Every setting of a PPO run; ``config.json`` is this record.
+
+    Attributes:
+        task: registered task name.
+        algorithm: always ``ppo``.
+        steps: total environment steps.
+        seed: seeds SB3 (and, through it, the global generators) and the environments' resets.
+        n_envs: environment copies per rollout.
+        n_steps: steps per copy per rollout (a rollout has ``n_envs * n_steps`` transitions).
+        batch_size: PPO mini-batch size.
+        n_epochs: PPO epochs per rollout.
+        learning_rate: Adam step size.
+        gamma: discount (high: the terminal cost comes at step T).
+        gae_lambda: GAE λ.
+        clip_range: PPO ratio clip.
+        ent_coef: entropy bonus.
+        hidden: actor and critic hidden widths (tanh).
+        log_std_init: initial log-std of the Gaussian (in ``[-1, 1]`` action units).
+        normalize_reward: scale rewards by a running return std (value learning only).
+        torch_threads: CPU threads (1 is fastest for these networks on a loaded CPU).
+        matched_run: the VERONICA run whose sample count set ``steps`` (``--match-samples``), if any.
+    """
+
+    task: str = "kuka3-reach"
+    algorithm: Literal["ppo"] = "ppo"
+    steps: int = 100_000
+    seed: int = 0
+    n_envs: int = 4
+    n_steps: int = 600
+    batch_size: int = 200
+    n_epochs: int = 10
+    learning_rate: float = 3e-4
+    gamma: float = 0.995
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    hidden: tuple[int, ...] = (64, 64)
+    log_std_init: float = -0.5
+    normalize_reward: bool = True
+    torch_threads: int = 1
+    matched_run: str | None = None
+
+    def validate(self) -> PPOConfig:
+        """Raise :class:`UsageError` naming the first bad field; return ``self``."""
+        if self.task not in TASKS:
+            raise UsageError(
+                f"task {self.task!r} is not registered; choose one of {', '.join(sorted(TASKS))}."
+            )
+        for name in ("steps", "n_envs", "n_steps", "batch_size", "n_epochs", "torch_threads"):
+            if int(getattr(self, name)) < 1:
+                raise UsageError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}.")
+        for name in ("learning_rate", "clip_range"):
+            if not getattr(self, name) > 0:
+                raise UsageError(f"{name} must be > 0, got {getattr(self, name)!r}.")
+        for name in ("gamma", "gae_lambda"):
+            if not 0 < getattr(self, name) <= 1:
+                raise UsageError(f"{name} must be in (0, 1], got {getattr(self, name)!r}.")
+        if not (math.isfinite(self.ent_coef) and self.ent_coef >= 0):
+            raise UsageError(f"ent_coef must be a finite number >= 0, got {self.ent_coef!r}.")
+        if not self.hidden or any(int(h) < 1 for h in self.hidden):
+            raise UsageError(f"hidden must be one or more positive widths, got {self.hidden!r}.")
+        return self
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def matched_steps(run_dir: str | Path) -> tuple[int, dict[str, Any]]:
+    """Environment steps equal to a VERONICA/BC run's samples: ``num_trajectories × T × iterations run``.
+
+    ``iterations run`` is the number of records in the run's ``metrics.jsonl`` (ADMM iterations actually
+    performed, each solving and fitting on the N trajectories of T steps).
+
+    Returns:
+        ``(steps, details)``.
+
+    Raises:
+        UsageError: the folder has no usable ``config.json`` or no ``metrics.jsonl`` records.
+    """
+    path = Path(run_dir)
+    cfg_path = path / "config.json"
+    if not cfg_path.is_file():
+        raise UsageError(
+            f"--match-samples {str(path)!r} has no config.json; give a VERONICA or BC run folder."
+        )
+    try:
+        cfg = json.loads(cfg_path.read_text())
+    except ValueError as exc:
+        raise UsageError(f"--match-samples: {str(cfg_path)!r} is not valid JSON ({exc}).") from exc
+    if cfg.get("task") not in TASKS or not isinstance(cfg.get("num_trajectories"), int):
+        raise UsageError(
+            f"--match-samples: {str(cfg_path)!r} needs a registered 'task' and an integer 'num_trajectories' "
+            "(a VERONICA or BC run)."
+        )
+    metrics = path / "metrics.jsonl"
+    lines = [ln for ln in metrics.read_text().splitlines() if ln.strip()] if metrics.is_file() else []
+    if not lines:
+        raise UsageError(
+            f"--match-samples: {str(path)!r} has no metrics.jsonl records (has the run finished?)."
+        )
+    T = make_task(cfg["task"]).T
+    steps = int(cfg["num_trajectories"]) * T * len(lines)
+    return steps, {
+        "task": cfg["task"],
+        "num_trajectories": cfg["num_trajectories"],
+        "T": T,
+        "iterations": len(lines),
+    }
+
+
+# ---------------------------------------------------------------------------------------- conversion
+def sb3_to_control_policy(model: Any, vecnorm: Any | None, task: Task, cfg: PPOConfig) -> ControlPolicy:
+    """Copy an SB3 PPO actor's mean network (and observation statistics) into a :class:`ControlPolicy`."""
+    lb, ub = task.control_limits
+    policy = make_policy(
+        "mlp", task.obs_dim, task.nu, cfg.hidden, activation="tanh", normalize=vecnorm is not None,
+        act_low=lb, act_high=ub,
+        extra={"task": task.name, "algorithm": "ppo", "reg": "none", "obs_names": list(task.obs_names)},
+    )  # fmt: skip
+    sb3 = model.policy
+    src = [m for m in sb3.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)] + [sb3.action_net]
+    dst = [m for m in policy.net.net if isinstance(m, torch.nn.Linear)]
+    if len(src) != len(dst):
+        raise RuntimeError(f"SB3 actor has {len(src)} linear layers; the smoothpolicy MLP has {len(dst)}.")
+    centre = torch.as_tensor((ub + lb) / 2.0, dtype=torch.float64)
+    half = torch.as_tensor((ub - lb) / 2.0, dtype=torch.float64)
+    with torch.no_grad():
+        for k, (s, d) in enumerate(zip(src, dst)):
+            W, b = s.weight.detach().double().cpu(), s.bias.detach().double().cpu()
+            if k == len(src) - 1:
+                W, b = half[:, None] * W, half * b + centre
+            d.weight.copy_(W.float())
+            d.bias.copy_(b.float())
+        if vecnorm is not None:
+            rms = vecnorm.obs_rms
+            policy.normalizer.mean.copy_(torch.as_tensor(rms.mean, dtype=torch.float64))
+            policy.normalizer.var.copy_(torch.as_tensor(rms.var, dtype=torch.float64))
+            policy.normalizer.count.copy_(torch.as_tensor(float(rms.count), dtype=torch.float64))
+            policy.normalizer.eps = float(vecnorm.epsilon)
+            policy.normalizer.clip = float(vecnorm.clip_obs)
+    return policy.eval()
+
+
+def make_vec_env(cfg: PPOConfig):
+    """``n_envs`` copies of the task's environment (action-rescaled, monitored), in a ``VecNormalize``."""
+    import gymnasium as gym
+    from gymnasium.wrappers import RescaleAction
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from smoothpolicy.sim.env import env_id, register_envs
+
+    register_envs()
+    eid = env_id(cfg.task)
+
+    def factory():
+        return Monitor(RescaleAction(gym.make(eid), -1.0, 1.0), info_keywords=("task_error",))
+
+    venv = DummyVecEnv([factory for _ in range(cfg.n_envs)])
+    venv.seed(cfg.seed)
+    return VecNormalize(venv, norm_obs=True, norm_reward=cfg.normalize_reward, clip_obs=10.0, gamma=cfg.gamma)
+
+
+@dataclass(frozen=True)
+class PPOResult:
+    out_dir: Path
+    policy: ControlPolicy
+    timesteps: int
+    interrupted: bool
+
+
+def train(cfg: PPOConfig, out_dir: str | Path, *, progress: bool = True, verbose: bool = True) -> PPOResult:
+    """Train PPO and write the run folder (``config.json``, ``metrics.jsonl``, ``policy.pt``, ``sb3_model.zip``).
+
+    ``metrics.jsonl`` gets one record per rollout: ``timesteps``, ``ep_cost_mean`` (mean undiscounted
+    episode cost of the episodes finished in that rollout), ``ep_task_error_mean`` (m), ``episodes``,
+    ``time``. Ctrl-C stops training and still writes the policy of the last update (``interrupted`` in
+    the result).
+    """
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from tqdm import tqdm
+
+    cfg = cfg.validate()
+    out = ensure_writable_dir(out_dir)
+    task = make_task(cfg.task)
+    atomic_write_json(out / "config.json", {**cfg.to_json(), "version": __version__})
+    metrics_path = out / "metrics.jsonl"
+    if metrics_path.exists():
+        metrics_path.unlink()
+    threads = torch.get_num_threads()
+    torch.set_num_threads(cfg.torch_threads)
+    venv = make_vec_env(cfg)
+    t0 = time.perf_counter()
+
+    class _Log(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.costs: list[float] = []
+            self.errors: list[float] = []
+            self.bar = tqdm(total=cfg.steps, desc=f"ppo {cfg.task}", disable=not progress, unit="step")
+
+        def _on_step(self) -> bool:
+            self.bar.update(cfg.n_envs)
+            for info in self.locals.get("infos", []):
+                ep = info.get("episode")
+                if ep is not None:
+                    self.costs.append(-float(ep["r"]))
+                    if ep.get("task_error") is not None:
+                        self.errors.append(float(ep["task_error"]))
+            return True
+
+        def _on_rollout_end(self) -> None:
+            rec = {
+                "timesteps": int(self.num_timesteps),
+                "ep_cost_mean": float(np.mean(self.costs)) if self.costs else None,
+                "ep_task_error_mean": float(np.mean(self.errors)) if self.errors else None,
+                "episodes": len(self.costs),
+                "time": time.perf_counter() - t0,
+            }
+            append_jsonl(metrics_path, rec)
+            if verbose and not progress:
+                print(f"[ppo] {rec['timesteps']} steps: episode cost {rec['ep_cost_mean']}", flush=True)
+            self.costs, self.errors = [], []
+
+    interrupted = False
+    log = _Log()
+    model = PPO(
+        "MlpPolicy", venv, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
+        learning_rate=cfg.learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,
+        ent_coef=cfg.ent_coef, seed=cfg.seed, device="cpu", verbose=0,
+        policy_kwargs=dict(net_arch=dict(pi=list(cfg.hidden), vf=list(cfg.hidden)), activation_fn=torch.nn.Tanh,
+                           log_std_init=cfg.log_std_init),
+    )  # fmt: skip
+    try:
+        model.learn(total_timesteps=cfg.steps, callback=log, progress_bar=False)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        log.bar.close()
+        torch.set_num_threads(threads)
+    policy = sb3_to_control_policy(model, venv, task, cfg)
+    save_policy(policy, out / "policy.pt")
+    buf = io.BytesIO()
+    model.save(buf)
+    atomic_write_bytes(out / "sb3_model.zip", buf.getvalue())
+    atomic_write_bytes(out / "vecnormalize.pkl", pickle.dumps(venv))
+    venv.close()
+    if verbose:
+        state = "interrupted" if interrupted else "finished"
+        print(f"[ppo] {state} after {model.num_timesteps} steps; run folder {out}", flush=True)
+    return PPOResult(out, policy, int(model.num_timesteps), interrupted)
+
+
+def with_overrides(cfg: PPOConfig, **overrides: Any) -> PPOConfig:
+    """``cfg`` with the given fields replaced (``None`` values ignored), validated."""
+    return dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None}).validate()
+
+
+__all__ = [
+    "PPOConfig",
+    "PPOResult",
+    "make_vec_env",
+    "matched_steps",
+    "sb3_to_control_policy",
+    "train",
+    "with_overrides",
+]

@@ -1,0 +1,458 @@
+"""Comparison reports: a Markdown file and PNG figures from run folders' evaluation files.
+
+This module only reads files (``config.json``, ``metrics.jsonl``, ``eval-*.json`` of each run, the
+cached TO baseline ``.npz``) and never trains or simulates; ``smoothpolicy compare`` runs the missing
+evaluations first. Figures (matplotlib, Agg backend):
+
+* ``cost_percentiles.png`` — VERONICA Fig. 3: episode cost against percentile per disturbance, the TO
+  baseline dashed, capped at 2× the baseline's largest cost (a curve leaving the plot = unstable roll-outs);
+  ``cost_percentiles_log.png`` is the same uncapped on a log axis;
+* ``torque_profiles.png`` — Fig. 2: the controls of episode 0 (undisturbed) against time and against the
+  joint's angle, TO trajectory dashed;
+* ``q_bc.png`` — Fig. 12: Q_BC against ADMM iteration from ``metrics.jsonl``;
+* ``smoothness.png`` — J, Jacobian spectral norm, action total variation and FFT smoothness per method;
+* ``ppo_learning_curve.png`` — Fig. 5, when a PPO run is compared: its mean episode cost against
+  environment steps, with the other methods' 95th-percentile cost as reference lines.
+
+The task-error table has the layout of VERONICA Table 1 (rows: disturbances; columns: methods; mean ± std, m).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from smoothpolicy.runio import UsageError, atomic_write_bytes, read_jsonl
+from smoothpolicy.tasks import TASKS, make_task
+
+ROW_NAMES = {
+    "none": "Undisturbed",
+    "sensor": "Sensor error",
+    "transition": "Environment uncertainty",
+    "mass": "Model mismatch",
+}
+PERCENTILE_GRID = np.linspace(0.0, 100.0, 201)
+
+
+# ------------------------------------------------------------------------------------------ reading
+@dataclass
+class MethodData:
+    """What the report knows about one run folder."""
+
+    path: Path
+    name: str
+    method: str
+    config: dict[str, Any]
+    metrics: list[dict[str, Any]]
+    evals: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+def _slug(label: str) -> str:
+    return label.replace(":", "_")
+
+
+def read_method(run_dir: str | Path, disturbances: Sequence[str]) -> MethodData:
+    """Read one run folder's config, metrics and the evaluation file of every disturbance label.
+
+    Raises:
+        UsageError: the folder, its config or an evaluation file is missing or malformed.
+    """
+    path = Path(run_dir)
+    if not (path / "config.json").is_file():
+        raise UsageError(f"run folder {str(path)!r} has no config.json; is it a smoothpolicy run folder?")
+    try:
+        config = json.loads((path / "config.json").read_text())
+    except ValueError as exc:
+        raise UsageError(f"{str(path / 'config.json')!r} is not valid JSON ({exc}).") from exc
+    evals = {}
+    method = path.name
+    for label in disturbances:
+        f = path / f"eval-{_slug(label)}.json"
+        if not f.is_file():
+            raise UsageError(
+                f"run folder {str(path)!r} has no {f.name}; run `smoothpolicy evaluate {path} --disturbance {label}`."
+            )
+        try:
+            evals[label] = json.loads(f.read_text())
+        except ValueError as exc:
+            raise UsageError(f"{str(f)!r} is not valid JSON ({exc}).") from exc
+        method = evals[label].get("method", method)
+    try:
+        metrics = read_jsonl(path / "metrics.jsonl")
+    except ValueError as exc:
+        raise UsageError(f"{str(path / 'metrics.jsonl')!r} has a line that is not JSON ({exc}).") from exc
+    return MethodData(path=path, name=path.name, method=method, config=config, metrics=metrics, evals=evals)
+
+
+def read_baseline(path: str | Path) -> dict[str, np.ndarray]:
+    """The arrays of a cached TO baseline (``.npz`` written by ``TOBaseline.save``)."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: np.array(z[k]) for k in z.files}
+    except (OSError, ValueError) as exc:
+        raise UsageError(f"TO baseline file {str(path)!r} is not readable ({exc}).") from exc
+
+
+# ------------------------------------------------------------------------------------------ tables
+def sci(v: float | None, digits: int = 3) -> str:
+    """VERONICA's number style: ``0.0626 -> '6.26e-2'``; ``None``/NaN -> ``'n/a'``."""
+    if v is None or not math.isfinite(v):
+        return "n/a"
+    if v == 0:
+        return "0"
+    mant, exp = f"{v:.{digits - 1}e}".split("e")
+    return f"{mant}e{int(exp)}"
+
+
+def mean_pm_std(summary: dict[str, Any]) -> str:
+    """``'mean ± std'`` of a summary's task error."""
+    return f"{sci(summary.get('task_error_mean'))} ± {sci(summary.get('task_error_std'))}"
+
+
+def row_name(label: str) -> str:
+    kind, _, value = label.partition(":")
+    base = ROW_NAMES.get(kind, label)
+    if kind in ("sensor", "transition"):
+        return f"{base} (ζ = {value})"
+    if kind == "mass":
+        return f"{base} ({value} kg per link)"
+    return base
+
+
+def task_error_table(methods: Sequence[MethodData], disturbances: Sequence[str]) -> str:
+    """Markdown table in the layout of VERONICA Table 1 (task error in m, mean ± std over episodes)."""
+    head = "| Disturbance | " + " | ".join(m.name for m in methods) + " |"
+    sep = "|---|" + "---|" * len(methods)
+    rows = [head, sep]
+    for label in disturbances:
+        cells = [mean_pm_std(m.evals[label]["summary"]) for m in methods]
+        rows.append(f"| {row_name(label)} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def stability_table(methods: Sequence[MethodData], disturbances: Sequence[str]) -> str:
+    """Unstable roll-outs (cost > 2 × max TO-baseline cost) and median task error per disturbance."""
+    head = "| Disturbance | " + " | ".join(f"{m.name} unstable / median error (m)" for m in methods) + " |"
+    rows = [head, "|---|" + "---|" * len(methods)]
+    for label in disturbances:
+        cells = []
+        for m in methods:
+            s, n = m.evals[label]["summary"], m.evals[label]["num_episodes"]
+            cells.append(f"{s.get('unstable', 'n/a')}/{n} · {sci(s.get('task_error_median'))}")
+        rows.append(f"| {row_name(label)} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+SMOOTH_KEYS = (
+    ("J", "J (SPaCIL Eq. 17)"),
+    ("jacobian_norm_mean", "Jacobian spectral norm (mean)"),
+    ("jacobian_norm_max", "Jacobian spectral norm (max)"),
+    ("action_tv", "action TV"),
+    ("fft_smoothness", "FFT smoothness"),
+)
+
+
+def smoothness_table(methods: Sequence[MethodData], label: str) -> str:
+    head = "| Metric | " + " | ".join(m.name for m in methods) + " |"
+    rows = [head, "|---|" + "---|" * len(methods)]
+    for key, name in SMOOTH_KEYS:
+        rows.append(
+            f"| {name} | " + " | ".join(sci(m.evals[label]["summary"].get(key)) for m in methods) + " |"
+        )
+    return "\n".join(rows)
+
+
+# ------------------------------------------------------------------------------------------ figures
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3})
+    return plt
+
+
+def _percentile_curve(costs: Sequence[float | None]) -> np.ndarray:
+    from smoothpolicy.evaluation.stats import cost_percentiles
+
+    return cost_percentiles(costs, PERCENTILE_GRID)
+
+
+def plot_cost_percentiles(
+    methods: Sequence[MethodData],
+    disturbances: Sequence[str],
+    baseline_cost: np.ndarray,
+    out: Path,
+    *,
+    log: bool = False,
+) -> Path:
+    plt = _plt()
+    n = len(disturbances)
+    fig, axes = plt.subplots(1, n, figsize=(3.4 * n + 0.6, 3.4), squeeze=False)
+    base = _percentile_curve(baseline_cost)
+    cap = 2.0 * float(np.nanmax(np.where(np.isfinite(baseline_cost), baseline_cost, np.nan)))
+    for ax, label in zip(axes[0], disturbances):
+        for m in methods:
+            ax.plot(
+                PERCENTILE_GRID, _percentile_curve(m.evals[label]["episodes"]["cost"]), lw=1.5, label=m.name
+            )
+        ax.plot(PERCENTILE_GRID, base, "k--", lw=1.2, label="TO baseline (undisturbed)")
+        if log:
+            ax.set_yscale("log")
+            ax.axhline(cap, color="grey", lw=0.8, ls=":", label="2 × max baseline cost")
+        else:
+            ax.set_ylim(0.0, cap)
+        ax.set_title(row_name(label))
+        ax.set_xlabel("percentile (%)")
+        ax.set_xlim(0, 100)
+    axes[0][0].set_ylabel("episode cost" + (" (log scale)" if log else " (capped at 2 × max baseline)"))
+    axes[0][-1].legend(loc="upper left", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def _joint_units(task_name: str | None) -> tuple[list[str], list[str], list[str], list[int]]:
+    """Names, control units and position units of the actuated joints of a task."""
+    if task_name not in TASKS:
+        return [], [], [], []
+    task = make_task(task_name)
+    idx = list(task.actuated_indices)
+    names = [task.joint_names[i] for i in idx]
+    prismatic = [task.observation_kind == "cartpole" and i == 0 for i in idx]
+    u_units = ["N" if p else "N m" for p in prismatic]
+    q_units = ["m" if p else "rad" for p in prismatic]
+    return names, u_units, q_units, idx
+
+
+def plot_torque_profiles(
+    methods: Sequence[MethodData],
+    baseline: dict[str, np.ndarray],
+    task_name: str,
+    out: Path,
+    label: str = "none",
+) -> Path:
+    plt = _plt()
+    names, u_units, q_units, idx = _joint_units(task_name)
+    k_show = min(3, len(idx))
+    fig, axes = plt.subplots(2, k_show, figsize=(3.6 * k_show + 0.6, 6.0), squeeze=False)
+    U_to, X_to = baseline["U_to"][0], baseline["X_to"][0]
+    for m in methods:
+        ex = m.evals[label].get("example")
+        if not ex:
+            continue
+        X, U, dt = np.asarray(ex["X"], dtype=float), np.asarray(ex["U"], dtype=float), float(ex["dt"])
+        t = np.arange(U.shape[0]) * dt
+        for k in range(k_show):
+            axes[0][k].plot(t, U[:, k], lw=1.3, label=m.name)
+            axes[1][k].plot(X[:-1, idx[k]], U[:, k], lw=1.3, label=m.name)
+    dt = (
+        float(methods[0].evals[label]["example"]["dt"])
+        if methods and methods[0].evals[label].get("example")
+        else 0.01
+    )
+    t = np.arange(U_to.shape[0]) * dt
+    for k in range(k_show):
+        axes[0][k].plot(t, U_to[:, k], "k--", lw=1.2, label="TO trajectory")
+        axes[1][k].plot(X_to[:-1, idx[k]], U_to[:, k], "k--", lw=1.2, label="TO trajectory")
+        axes[0][k].set_title(f"{names[k]}: control vs time")
+        axes[0][k].set_xlabel("time (s)")
+        axes[0][k].set_ylabel(f"{'force' if u_units[k] == 'N' else 'torque'} ({u_units[k]})")
+        axes[1][k].set_title(f"{names[k]}: control vs position")
+        axes[1][k].set_xlabel(f"{names[k]} position ({q_units[k]})")
+        axes[1][k].set_ylabel(f"{'force' if u_units[k] == 'N' else 'torque'} ({u_units[k]})")
+    axes[0][-1].legend(fontsize=7)
+    fig.suptitle("Episode 0, undisturbed: policy roll-outs in MuJoCo vs the TO solution", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_q_bc(methods: Sequence[MethodData], out: Path) -> Path | None:
+    series = [(m.name, [r for r in m.metrics if "q_bc" in r]) for m in methods]
+    series = [(n, r) for n, r in series if r]
+    if not series:
+        return None
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.0, 3.4))
+    for name, recs in series:
+        it = [int(r.get("iteration", i)) + 1 for i, r in enumerate(recs)]
+        ax.plot(it, [r["q_bc"] for r in recs], "o-", lw=1.3, label=name)
+    ax.set_xlabel("ADMM iteration")
+    ax.set_ylabel("Q_BC (behaviour-cloning loss)")
+    ax.set_yscale("log")
+    ax.set_title("Q_BC against ADMM iteration (VERONICA Fig. 12)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_smoothness(methods: Sequence[MethodData], out: Path, label: str = "none") -> Path:
+    plt = _plt()
+    keys = [k for k in SMOOTH_KEYS if k[0] != "jacobian_norm_max"]
+    fig, axes = plt.subplots(1, len(keys), figsize=(2.9 * len(keys), 3.2), squeeze=False)
+    x = np.arange(len(methods))
+    for ax, (key, name) in zip(axes[0], keys):
+        vals = [m.evals[label]["summary"].get(key) for m in methods]
+        vals = [np.nan if v is None else float(v) for v in vals]
+        ax.bar(x, vals, color=[f"C{i}" for i in range(len(methods))])
+        ax.set_xticks(x, [m.name for m in methods], rotation=30, ha="right", fontsize=7)
+        ax.set_title(name, fontsize=8)
+    axes[0][0].set_ylabel("value (lower is smoother)")
+    fig.suptitle(f"Smoothness on the visited states, {row_name(label).lower()}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_ppo_curve(methods: Sequence[MethodData], out: Path, label: str = "none") -> Path | None:
+    ppo = [
+        m for m in methods if m.config.get("algorithm") == "ppo" and any("timesteps" in r for r in m.metrics)
+    ]
+    if not ppo:
+        return None
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.4, 3.6))
+    for m in ppo:
+        recs = [r for r in m.metrics if "timesteps" in r and r.get("ep_cost_mean") is not None]
+        ax.plot(
+            [r["timesteps"] for r in recs],
+            [r["ep_cost_mean"] for r in recs],
+            lw=1.3,
+            label=f"{m.name} (mean episode cost)",
+        )
+    for i, m in enumerate(x for x in methods if x not in ppo):
+        p95 = m.evals[label]["summary"]["cost_percentiles"].get("95")
+        if p95 is not None:
+            ax.axhline(
+                p95, color=f"C{i + len(ppo)}", ls="--", lw=1.0, label=f"{m.name}: 95th-percentile cost"
+            )
+    ax.set_yscale("log")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("episode cost (log scale)")
+    ax.set_title("PPO learning curve (VERONICA Fig. 5)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+# ------------------------------------------------------------------------------------------ report
+def write_report(
+    run_dirs: Sequence[str | Path],
+    out_dir: str | Path,
+    disturbances: Sequence[str],
+    baseline_path: str | Path,
+    *,
+    title: str | None = None,
+) -> Path:
+    """Write ``out_dir/report.md`` and its figures from the runs' evaluation files.
+
+    Args:
+        run_dirs: run folders, each with ``eval-<slug>.json`` for every label in ``disturbances``.
+        out_dir: report folder (created).
+        disturbances: labels such as ``none``, ``sensor:0.01``; ``none`` must be among them.
+        baseline_path: the cached TO baseline the evaluations used.
+
+    Returns:
+        The path of ``report.md``.
+    """
+    if "none" not in disturbances:
+        raise UsageError("the report needs the undisturbed evaluation: include 'none' in the disturbances.")
+    methods = [read_method(r, disturbances) for r in run_dirs]
+    names = [m.name for m in methods]
+    if len(set(names)) != len(names):
+        raise UsageError(f"run folders must have distinct names (they label the columns), got {names}.")
+    tasks = {m.evals["none"].get("task") for m in methods}
+    if len(tasks) != 1:
+        raise UsageError(f"compare needs runs of one task, got {sorted(map(str, tasks))}.")
+    task_key = tasks.pop()
+    task_name = str(task_key).split("+")[0]
+    seeds = {m.evals["none"].get("seed") for m in methods}
+    base = read_baseline(baseline_path)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figs = {
+        "cost percentiles (Fig. 3)": plot_cost_percentiles(
+            methods, disturbances, base["cost"], out / "cost_percentiles.png"
+        ),
+        "cost percentiles, uncapped (log)": plot_cost_percentiles(
+            methods, disturbances, base["cost"], out / "cost_percentiles_log.png", log=True
+        ),
+        "torque profiles (Fig. 2)": plot_torque_profiles(
+            methods, base, task_name, out / "torque_profiles.png"
+        ),
+        "Q_BC vs ADMM iteration (Fig. 12)": plot_q_bc(methods, out / "q_bc.png"),
+        "smoothness metrics": plot_smoothness(methods, out / "smoothness.png"),
+        "PPO learning curve (Fig. 5)": plot_ppo_curve(methods, out / "ppo_learning_curve.png"),
+    }
+    n_eps = methods[0].evals["none"]["num_episodes"]
+    b_err = base["task_error"]
+    b_cost = base["cost"]
+    lines = [
+        f"# {title or 'Comparison report'}",
+        "",
+        f"Task `{task_key}`, {n_eps} episodes per disturbance, evaluation seed {', '.join(map(str, sorted(seeds)))}; "
+        "the same initial states, goals and noise for every method (paired). Simulated in MuJoCo.",
+        "",
+        "| Method | run folder | algorithm | regularizer |",
+        "|---|---|---|---|",
+        *[f"| {m.name} | `{m.path}` | {m.method} | {m.config.get('reg', '-')} |" for m in methods],
+        "",
+        "## Task error (m), VERONICA Table 1 layout",
+        "",
+        "Final end-effector distance to the goal, mean ± std (population) over the episodes.",
+        "",
+        task_error_table(methods, disturbances),
+        "",
+        f"TO baseline (optimal controls replayed open-loop in MuJoCo, undisturbed): task error "
+        f"{sci(float(np.nanmean(b_err)))} ± {sci(float(np.nanstd(b_err)))} m, cost max {sci(float(np.nanmax(b_cost)))}, "
+        f"stability threshold 2 × max = {sci(2 * float(np.nanmax(b_cost)))}.",
+        "",
+        "## Stability",
+        "",
+        "A roll-out whose cost exceeds 2 × the largest cost of the undisturbed TO baseline counts as unstable "
+        "(VERONICA Fig. 3).",
+        "",
+        stability_table(methods, disturbances),
+        "",
+        "## Smoothness (undisturbed roll-outs)",
+        "",
+        smoothness_table(methods, "none"),
+        "",
+        "## Figures",
+        "",
+    ]
+    for caption, path in figs.items():
+        if path is not None:
+            lines += [f"### {caption}", "", f"![{caption}]({path.name})", ""]
+    report = out / "report.md"
+    atomic_write_bytes(report, ("\n".join(lines) + "\n").encode())
+    return report
+
+
+__all__ = [
+    "MethodData",
+    "mean_pm_std",
+    "read_baseline",
+    "read_method",
+    "row_name",
+    "sci",
+    "smoothness_table",
+    "stability_table",
+    "task_error_table",
+    "write_report",
+]
