@@ -243,7 +243,7 @@ def plot_torque_profiles(
     plt = _plt()
     names, u_units, q_units, idx = _joint_units(task_name)
     k_show = min(3, len(idx))
-    fig, axes = plt.subplots(2, k_show, figsize=(3.6 * k_show + 0.6, 6.0), squeeze=False)
+    fig, axes = plt.subplots(2, k_show, figsize=(max(5.6, 3.6 * k_show + 0.6), 6.0), squeeze=False)
     U_to, X_to = baseline["U_to"][0], baseline["X_to"][0]
     for m in methods:
         ex = m.evals[label].get("example")
@@ -270,7 +270,7 @@ def plot_torque_profiles(
         axes[1][k].set_xlabel(f"{names[k]} position ({q_units[k]})")
         axes[1][k].set_ylabel(f"{'force' if u_units[k] == 'N' else 'torque'} ({u_units[k]})")
     axes[0][-1].legend(fontsize=7)
-    fig.suptitle("Episode 0, undisturbed: policy roll-outs in MuJoCo vs the TO solution", fontsize=9)
+    fig.suptitle("Episode 0, undisturbed: roll-outs in MuJoCo vs the TO solution", fontsize=9)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
