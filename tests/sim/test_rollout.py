@@ -76,3 +76,23 @@ def test_controls_are_clipped_to_the_limits():
         task, lambda obs: np.full((obs.shape[0], task.nu), 1e9), np.zeros((1, 6)), np.zeros(3), T=3
     )
     np.testing.assert_array_equal(ro.U[0], np.broadcast_to(task.u_ub, (3, task.nu)))
+
+
+def test_a_diverging_episode_is_flagged_and_the_others_continue():
+    from smoothpolicy.sim.disturbances import Disturbance
+
+    task = make_task("kuka3-reach")
+    rng = np.random.default_rng(5)
+    x0s, goals = task.sample_initial_states(2, rng), task.sample_goals(2, rng)
+    noise = np.zeros((2, 10, task.nx))
+    noise[1, 4, task.nq] = 1e9  # a velocity kick beyond any sane state in episode 1 after step 4
+    d = Disturbance("transition", 1.0)
+    ro = rollout_policy(
+        task, lambda obs: np.zeros((obs.shape[0], task.nu)), x0s, goals, disturbance=d, noise=noise, T=10
+    )
+    clean = rollout_policy(task, lambda obs: np.zeros((obs.shape[0], task.nu)), x0s, goals, T=10)
+    assert ro.diverged.tolist() == [False, True]
+    assert np.isinf(ro.cost[1]) and np.isnan(ro.task_error[1]) and np.isfinite(ro.cost[0])
+    np.testing.assert_array_equal(ro.X[0], clean.X[0])
+    np.testing.assert_array_equal(ro.X[1, :5], clean.X[1, :5])
+    assert np.isnan(ro.X[1, 5:]).all() and np.isnan(ro.U[1, 4:]).all()

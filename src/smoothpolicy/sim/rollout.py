@@ -1,18 +1,19 @@
 """Batched closed-loop rollouts in MuJoCo: many episodes stepped together, one batched policy call per step.
 
-Each episode has its own ``MjData`` over one shared ``MjModel`` (compiled by :func:`sim.model.build_model`
-from the task's robot description, semi-implicit Euler with ``timestep = task.dt``, as the trajectory
-optimizer's model). At every step the observations of all episodes are built at once, the controller is
-called once on the ``(n, obs_dim)`` batch, the controls are clipped to the task's limits and every
-``MjData`` takes one ``mj_step``.
+All episodes share one ``MjModel`` (compiled by :func:`sim.model.build_model` from the task's robot
+description: semi-implicit Euler with ``timestep = task.dt``, as the trajectory optimizer's model). At
+every step the observations of all episodes are built at once, the controller is called once on the
+``(n, obs_dim)`` batch, the controls are clipped to the task's limits, and one ``mujoco.rollout`` call
+with ``nstep=1`` advances every episode's state by one ``mj_step`` in C (no per-episode Python work;
+the result equals stepping one ``MjData`` per episode).
 
 Costs follow the task's convention (``tasks/base.py``): step ``k`` costs ``l(x_k, u_k) dt``, and the
 terminal cost ``l_T(x_T)`` is added to the last step; the episode cost is their sum, the same number as
 the trajectory optimizer's objective of that trajectory.
 
-An episode whose state becomes non-finite (or that MuJoCo flags with a bad ``qpos/qvel/qacc`` warning,
-after which it would silently reset the data) is *diverged*: its remaining states and controls are
-NaN, its cost is ``inf`` and its task error NaN. Controllers are numpy callables, so this module needs
+An episode whose state becomes non-finite or larger than :data:`DIVERGENCE_LIMIT` (or that MuJoCo flags
+with a bad ``qpos/qvel/qacc`` warning, after which it silently resets the data) is *diverged*: its
+remaining states and controls are NaN, its cost is ``inf`` and its task error NaN. Controllers are numpy callables, so this module needs
 no torch.
 """
 
@@ -23,6 +24,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from mujoco import rollout as mj_rollout
 
 from smoothpolicy.sim.disturbances import NONE, Disturbance
 from smoothpolicy.sim.model import build_model, task_error
@@ -30,6 +32,9 @@ from smoothpolicy.tasks import Task
 
 Controller = Callable[[np.ndarray], np.ndarray]
 """``obs: (n, obs_dim) float64 -> u: (n, nu)``, one call for the whole batch."""
+
+DIVERGENCE_LIMIT = 1e8
+"""A state entry beyond this magnitude (or NaN) marks the episode as diverged."""
 
 _BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
 
@@ -114,6 +119,58 @@ class Rollouts:
         return int(self.cost.shape[0])
 
 
+class _BatchStepper:
+    """One ``mj_step`` of every episode of a batch in a single call (``mujoco.rollout``, ``nstep=1``).
+
+    The episodes' MuJoCo states (``mjSTATE_FULLPHYSICS``: time, qpos, qvel, ...) live in one
+    ``(n, nstate)`` array; each call advances them by one step with the given controls, in C, through
+    one persistent ``MjData`` (so there is no per-episode Python work).
+    """
+
+    SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+    def __init__(self, model: mujoco.MjModel, task: Task):
+        self.model, self.task = model, task
+        self.data = mujoco.MjData(model)
+        self.nstate = mujoco.mj_stateSize(model, self.SPEC)
+        self.x_slice = slice(1, 1 + task.nx)  # qpos, qvel follow the time entry
+        self.runner = mj_rollout.Rollout(nthread=0)
+        self._models: list[mujoco.MjModel] = []
+        probe = np.empty(self.nstate)
+        set_state(self.data, task, np.arange(1.0, task.nx + 1.0))
+        self.data.time = 0.5
+        mujoco.mj_getState(model, self.data, probe, self.SPEC)
+        if probe[0] != 0.5 or not np.array_equal(probe[self.x_slice], np.arange(1.0, task.nx + 1.0)):
+            raise RuntimeError("unexpected MuJoCo state layout (time, qpos, qvel expected first).")
+
+    def states(self, x0s: np.ndarray) -> np.ndarray:
+        """``(n, nstate)`` states at time 0 for initial states ``x0s (n, nx)``."""
+        S = np.empty((x0s.shape[0], self.nstate))
+        for i, x0 in enumerate(x0s):
+            mujoco.mj_resetData(self.model, self.data)
+            set_state(self.data, self.task, x0)
+            mujoco.mj_getState(self.model, self.data, S[i], self.SPEC)
+        return S
+
+    def step(self, S: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """States ``S (m, nstate)`` after one step with controls ``u (m, nu)``: a new ``(m, nstate)`` array."""
+        m = S.shape[0]
+        if len(self._models) < m:
+            self._models = [self.model] * m
+        out = np.empty((m, 1, self.nstate))
+        self.runner.rollout(
+            self._models[:m],
+            [self.data],
+            np.ascontiguousarray(S, dtype=np.float64),
+            np.ascontiguousarray(u, dtype=np.float64).reshape(m, 1, -1),
+            nstep=1,
+            state=out,
+            sensordata=np.empty((m, 1, 0)),
+            skip_checks=True,
+        )
+        return out[:, 0]
+
+
 def _simulate(
     task: Task,
     x0s: np.ndarray,
@@ -134,39 +191,44 @@ def _simulate(
         raise ValueError(f"noise must have shape {(n, T, task.nx)}, got {noise.shape}.")
     if model is None:
         model = build_model(disturbance.sim_task(task))
-    datas = [mujoco.MjData(model) for _ in range(n)]
-    for d, x0 in zip(datas, x0s):
-        set_state(d, task, x0)
+    stepper = _BatchStepper(model, task)
+    S = stepper.states(x0s)  # (n, nstate) MuJoCo states: time, qpos, qvel, ...
     lb, ub = task.control_limits
     X = np.full((n, T + 1, task.nx), np.nan)
     U = np.full((n, T, task.nu), np.nan)
     O = np.full((n, T, task.obs_dim), np.nan)
     X[:, 0] = x0s
     x = x0s.copy()  # last finite state of every episode (what a diverged episode keeps showing)
-    alive = np.ones(n, dtype=bool)
+    with np.errstate(invalid="ignore"):
+        alive = (np.abs(x0s) <= DIVERGENCE_LIMIT).all(axis=1)
+    live = np.flatnonzero(alive)
     sensor = noise if disturbance.kind == "sensor" else None
     transition = noise if disturbance.kind == "transition" else None
     for t in range(T):
         seen = x if sensor is None else x + sensor[:, t]
         obs = task.observation(seen, goals)
         u = np.clip(np.asarray(act(t, obs), dtype=float).reshape(n, task.nu), lb, ub)
-        for i in np.flatnonzero(alive):
-            d = datas[i]
-            d.ctrl[:] = u[i]
-            before = bad_warnings(d)
-            mujoco.mj_step(model, d)
-            if transition is not None:
-                d.qpos[:] += transition[i, t, : task.nq]
-                d.qvel[:] += transition[i, t, task.nq :]
-            xi = get_state(d)
-            if bad_warnings(d) > before or not np.all(np.isfinite(xi)):
-                alive[i] = False
-                continue
-            x[i] = xi
-            X[i, t + 1] = xi
-            U[i, t] = u[i]
-            O[i, t] = obs[i]
-        if not alive.any():
+        every = live.size == n
+        S_live = stepper.step(S if every else S[live], u if every else u[live])
+        if transition is not None:
+            S_live[:, stepper.x_slice] += transition[live, t]
+        x_live = S_live[:, stepper.x_slice]
+        with np.errstate(invalid="ignore"):
+            ok = (np.abs(x_live) <= DIVERGENCE_LIMIT).all(axis=1)  # NaN compares False
+        # MuJoCo resets the data of a bad qpos/qvel/qacc (> 1e10 or NaN); its clock then restarts
+        ok &= np.abs(S_live[:, 0] - (t + 1) * task.dt) < 0.5 * task.dt
+        if not ok.all():
+            alive[live[~ok]] = False
+            S_live, x_live, live = S_live[ok], x_live[ok], live[ok]
+        if live.size == n:
+            S[:] = S_live
+        else:
+            S[live] = S_live
+        x[live] = x_live
+        X[live, t + 1] = x_live
+        U[live, t] = u[live]
+        O[live, t] = obs[live]
+        if live.size == 0:
             break
     with np.errstate(invalid="ignore", over="ignore"):
         c = step_costs(task, X, U, goals)
