@@ -9,7 +9,8 @@ Compares, for kuka7-reach (T=200) and kuka3-reach (T=300):
 
 "cold" = cold start (constant state, gravity-compensating torques); "warm" = warm-started from the
 cold solutions of the same problems (what an ADMM iteration does, with unchanged references).
-Each figure is the best of ``--repeats`` runs (the machine may be shared).
+Each figure is the best of ``--repeats`` runs; the configurations run round-robin within each
+repeat so that they see the same machine conditions (the machine may be shared).
 
     python benchmarks/trajopt_throughput.py [--num 64] [--repeats 3] [--no-ray]
 """
@@ -90,64 +91,72 @@ def bare_crocoddyl(task, settings):
     return solve_all
 
 
-def best_rate(fn, n, repeats):
-    best = float("inf")
-    out = None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return n / best, out
+def _worker_cpu(pool):
+    """CPU seconds used so far by the pool's worker processes (from /proc)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    total = 0.0
+    for w in pool._workers:
+        with open(f"/proc/{w.proc.pid}/stat") as fh:
+            parts = fh.read().rsplit(")", 1)[1].split()
+        total += (int(parts[11]) + int(parts[12])) / tick
+    return total
 
 
 def measure(name, args, settings):
-    """All figures of one task (a dict)."""
+    """All figures of one task (a dict): every configuration once per repeat, round-robin, best kept."""
     task = make_task(name)
     rng = np.random.default_rng(0)
     x0s, goals = task.sample_initial_states(args.num, rng), task.sample_goals(args.num, rng)
     bare = bare_crocoddyl(task, settings)
-    bare(x0s[:1], goals[:1])  # build/warm-up
-    r_bare_cold, (Xb, Ub, cb) = best_rate(lambda: bare(x0s, goals), args.num, args.repeats)
-    r_bare_warm, _ = best_rate(lambda: bare(x0s, goals, (Xb, Ub)), args.num, args.repeats)
-    solve_many(task, x0s[:1], goals[:1], workers=1)  # build the in-process problem
-    r1_cold, res1 = best_rate(lambda: solve_many(task, x0s, goals, workers=1), args.num, args.repeats)
-    r1_warm, _ = best_rate(
-        lambda: solve_many(task, x0s, goals, workers=1, warm_start=res1), args.num, args.repeats
-    )
+    Xb, Ub, cb = bare(x0s, goals)  # build/warm-up, and the warm-start data of the bare loop
+    res1 = solve_many(task, x0s, goals, workers=1)  # build the in-process problem
     assert np.allclose(res1.costs, cb, rtol=1e-9), "the bare loop solves a different problem"
-    with TrajoptPool(2) as pool:
-        solve_many(task, x0s[:4], goals[:4], pool=pool)  # start the workers, build their problems
-        r2_cold, res2 = best_rate(lambda: solve_many(task, x0s, goals, pool=pool), args.num, args.repeats)
-        r2_warm, _ = best_rate(
-            lambda: solve_many(task, x0s, goals, pool=pool, warm_start=res1), args.num, args.repeats
-        )
-    assert np.array_equal(res2.X, res1.X)
-    r2_tmp, _ = best_rate(lambda: solve_many(task, x0s, goals, workers=2), args.num, 1)
-    row = {
-        "task": name,
-        "T": task.T,
-        "bare_cold": r_bare_cold,
-        "bare_warm": r_bare_warm,
-        "w1_cold": r1_cold,
-        "w1_warm": r1_warm,
-        "w2_cold": r2_cold,
-        "w2_warm": r2_warm,
-        "w2_tmp_cold": r2_tmp,
-        "iters": float(res1.iterations.mean()),
-    }
+    pool = TrajoptPool(2)
+    solve_many(task, x0s[:4], goals[:4], pool=pool)  # start the workers, build their problems
+    ray = None
     if not args.no_ray:
         import ray
 
         if not ray.is_initialized():
             ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
         solve_many(task, x0s[:4], goals[:4], backend="ray")  # warm the Ray workers
-        row["ray_cold"], resr = best_rate(
-            lambda: solve_many(task, x0s, goals, backend="ray"), args.num, args.repeats
-        )
-        row["ray_warm"], _ = best_rate(
-            lambda: solve_many(task, x0s, goals, backend="ray", warm_start=res1), args.num, args.repeats
-        )
-        assert np.array_equal(resr.X, res1.X)
+    configs = {
+        "bare_cold": lambda: bare(x0s, goals),
+        "bare_warm": lambda: bare(x0s, goals, (Xb, Ub)),
+        "w1_cold": lambda: solve_many(task, x0s, goals, workers=1),
+        "w1_warm": lambda: solve_many(task, x0s, goals, workers=1, warm_start=res1),
+        "w2_cold": lambda: solve_many(task, x0s, goals, pool=pool),
+        "w2_warm": lambda: solve_many(task, x0s, goals, pool=pool, warm_start=res1),
+    }
+    if ray is not None:
+        configs["ray_cold"] = lambda: solve_many(task, x0s, goals, backend="ray")
+        configs["ray_warm"] = lambda: solve_many(task, x0s, goals, backend="ray", warm_start=res1)
+    best = dict.fromkeys(configs, float("inf"))
+    cpu = dict.fromkeys(["w1_cold", "w2_cold"], float("inf"))
+    for _ in range(args.repeats):
+        for key, fn in configs.items():
+            c0, w0 = time.process_time(), _worker_cpu(pool)
+            t = time.perf_counter()
+            out = fn()
+            dt = time.perf_counter() - t
+            if dt < best[key]:
+                best[key] = dt
+                if key in cpu:
+                    cpu[key] = (time.process_time() - c0) + (_worker_cpu(pool) - w0)
+            if key.startswith(("w2", "ray")):
+                assert np.array_equal(out.X, res1.X) or "warm" in key
+    pool.close()
+    t = time.perf_counter()
+    solve_many(task, x0s, goals, workers=2)  # temporary pool: process start-up included
+    row = {k: args.num / v for k, v in best.items()}
+    row.update(
+        task=name,
+        T=task.T,
+        w2_tmp_cold=args.num / (time.perf_counter() - t),
+        iters=float(res1.iterations.mean()),
+        cpu_ms_w1=1e3 * cpu["w1_cold"] / args.num,
+        cpu_ms_w2=1e3 * cpu["w2_cold"] / args.num,
+    )
     return row
 
 
@@ -186,7 +195,8 @@ def main() -> None:
     for r in rows:
         print(
             f"{r['task']}: mean BoxFDDP iterations (cold) {r['iters']:.1f}; "
-            f"2 workers with a temporary pool (process start-up included): {r['w2_tmp_cold']:.1f} traj/s"
+            f"2 workers with a temporary pool (process start-up included): {r['w2_tmp_cold']:.1f} traj/s; "
+            f"CPU ms per trajectory (cold, best run): 1 worker {r['cpu_ms_w1']:.1f}, 2 workers {r['cpu_ms_w2']:.1f}"
         )
 
 
