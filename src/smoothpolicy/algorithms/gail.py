@@ -136,7 +136,8 @@ def gail_preset(
     name: str, env_id: str, *, smooth: bool, demos: str = "", seed: int = 0, **overrides: Any
 ) -> GAILConfig:
     """``paper``: TRPO of Appendix B.2 (batch 50000, 500 iterations; Reacher 5000 and 200), λ of Table 3.
-    ``quick``: batch 5000, γ 0.99 (2-core laptop; a Hopper run of 100 iterations is ~15–25 minutes).
+    ``quick``: batch 5000, γ 0.99, 100 iterations (Reacher 60); a Hopper run (500k environment steps)
+    took 5–8 minutes on a shared 2-core machine with one torch thread, final evaluation included.
 
     ``smooth=False`` gives GAIL (λ1 = λ2 = 0); everything else is shared.
     """
