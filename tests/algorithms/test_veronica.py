@@ -152,3 +152,15 @@ def test_cli_errors_exit_2_with_one_sentence(tmp_path, capsys):
         main(["train", "bc", "--task", "cartpole-swingup", "--reg", "adv", "--out", str(tmp_path / "z")]) == 2
     )
     assert "reg must be one of" in capsys.readouterr().err
+
+
+def test_a_non_finite_loss_stops_the_policy_update_with_a_clear_message():
+    from smoothpolicy.algorithms.policy_fit import FitConfig, NonFiniteLossError, fit_policy
+
+    task = make_task("cartpole-swingup")
+    policy = make_policy("mlp", task.obs_dim, task.nu, (8,), generator_seed=0)
+    X = torch.zeros(16, task.nx)
+    U = torch.full((16, task.nu), float("inf"))
+    with pytest.raises(NonFiniteLossError, match="the policy loss became inf at epoch 1"):
+        fit_policy(task, policy, X, U, torch.zeros(16, task.nq), FitConfig(epochs=1),
+                   generator=torch.Generator().manual_seed(0))  # fmt: skip
