@@ -96,3 +96,24 @@ def test_a_diverging_episode_is_flagged_and_the_others_continue():
     np.testing.assert_array_equal(ro.X[0], clean.X[0])
     np.testing.assert_array_equal(ro.X[1, :5], clean.X[1, :5])
     assert np.isnan(ro.X[1, 5:]).all() and np.isnan(ro.U[1, 4:]).all()
+
+
+def test_batched_stepping_equals_one_mjdata_per_episode_bitwise():
+    import mujoco
+
+    from smoothpolicy.sim.model import build_model
+    from smoothpolicy.sim.rollout import set_state
+
+    task = make_task("kuka3-reach")
+    model = build_model(task)
+    rng = np.random.default_rng(6)
+    x0s, goals = task.sample_initial_states(3, rng), task.sample_goals(3, rng)
+    U = rng.uniform(*task.control_limits, size=(3, 20, task.nu))
+    ro = replay_controls(task, x0s, goals, U, model=model)
+    for i in range(3):
+        d = mujoco.MjData(model)
+        set_state(d, task, x0s[i])
+        for t in range(20):
+            d.ctrl[:] = U[i, t]
+            mujoco.mj_step(model, d)
+            np.testing.assert_array_equal(ro.X[i, t + 1], np.concatenate([d.qpos, d.qvel]))
