@@ -5,7 +5,7 @@ description: semi-implicit Euler with ``timestep = task.dt``, as the trajectory 
 every step the observations of all episodes are built at once, the controller is called once on the
 ``(n, obs_dim)`` batch, the controls are clipped to the task's limits, and one ``mujoco.rollout`` call
 with ``nstep=1`` advances every episode's state by one ``mj_step`` in C (no per-episode Python work;
-the result equals stepping one ``MjData`` per episode).
+the result equals stepping one ``MjData`` per episode up to rounding, <= 1e-15).
 
 Costs follow the task's convention (``tasks/base.py``): step ``k`` costs ``l(x_k, u_k) dt``, and the
 terminal cost ``l_T(x_T)`` is added to the last step; the episode cost is their sum, the same number as
