@@ -150,11 +150,11 @@ def stability_table(methods: Sequence[MethodData], disturbances: Sequence[str]) 
 
 
 SMOOTH_KEYS = (
-    ("J", "J (SPaCIL Eq. 17)"),
-    ("jacobian_norm_mean", "Jacobian spectral norm (mean)"),
-    ("jacobian_norm_max", "Jacobian spectral norm (max)"),
-    ("action_tv", "action TV"),
-    ("fft_smoothness", "FFT smoothness"),
+    ("J", "J, SPaCIL Eq. 17 (control units per obs unit)"),
+    ("jacobian_norm_mean", "Jacobian spectral norm, mean (control units per obs unit)"),
+    ("jacobian_norm_max", "Jacobian spectral norm, max (control units per obs unit)"),
+    ("action_tv", "action TV (control units per step)"),
+    ("fft_smoothness", "FFT smoothness (control units)"),
 )
 
 
@@ -245,6 +245,10 @@ def plot_torque_profiles(
     k_show = min(3, len(idx))
     fig, axes = plt.subplots(2, k_show, figsize=(max(5.6, 3.6 * k_show + 0.6), 6.0), squeeze=False)
     U_to, X_to = baseline["U_to"][0], baseline["X_to"][0]
+    # axis limits: the TO solution and every non-PPO method (PPO's torques can be far off-scale; they are
+    # drawn but clipped at these limits, as the report says)
+    u_rng = [[np.nanmin(U_to[:, k]), np.nanmax(U_to[:, k])] for k in range(k_show)]
+    q_rng = [[np.nanmin(X_to[:, idx[k]]), np.nanmax(X_to[:, idx[k]])] for k in range(k_show)]
     for m in methods:
         ex = m.evals[label].get("example")
         if not ex:
@@ -254,6 +258,18 @@ def plot_torque_profiles(
         for k in range(k_show):
             axes[0][k].plot(t, U[:, k], lw=1.3, label=m.name)
             axes[1][k].plot(X[:-1, idx[k]], U[:, k], lw=1.3, label=m.name)
+            if m.config.get("algorithm") != "ppo" and np.isfinite(U[:, k]).any():
+                u_rng[k] = [min(u_rng[k][0], np.nanmin(U[:, k])), max(u_rng[k][1], np.nanmax(U[:, k]))]
+                q_rng[k] = [
+                    min(q_rng[k][0], np.nanmin(X[:, idx[k]])),
+                    max(q_rng[k][1], np.nanmax(X[:, idx[k]])),
+                ]
+    for k in range(k_show):
+        for row, rng in ((0, u_rng[k]), (1, u_rng[k])):
+            pad = 0.08 * (rng[1] - rng[0]) + 1e-6
+            axes[row][k].set_ylim(rng[0] - pad, rng[1] + pad)
+        pad = 0.08 * (q_rng[k][1] - q_rng[k][0]) + 1e-6
+        axes[1][k].set_xlim(q_rng[k][0] - pad, q_rng[k][1] + pad)
     dt = (
         float(methods[0].evals[label]["example"]["dt"])
         if methods and methods[0].evals[label].get("example")
@@ -308,7 +324,7 @@ def plot_smoothness(methods: Sequence[MethodData], out: Path, label: str = "none
         vals = [np.nan if v is None else float(v) for v in vals]
         ax.bar(x, vals, color=[f"C{i}" for i in range(len(methods))])
         ax.set_xticks(x, [m.name for m in methods], rotation=30, ha="right", fontsize=7)
-        ax.set_title(name, fontsize=8)
+        ax.set_title(name.replace(" (", "\n("), fontsize=8)
     axes[0][0].set_ylabel("value (lower is smoother)")
     fig.suptitle(f"Smoothness on the visited states, {row_name(label).lower()}", fontsize=9)
     fig.tight_layout()
@@ -392,7 +408,7 @@ def write_report(
         "cost percentiles, uncapped (log)": plot_cost_percentiles(
             methods, disturbances, base["cost"], out / "cost_percentiles_log.png", log=True
         ),
-        "torque profiles (Fig. 2)": plot_torque_profiles(
+        "torque profiles (Fig. 2; axes fit the TO solution and the non-PPO methods)": plot_torque_profiles(
             methods, base, task_name, out / "torque_profiles.png"
         ),
         "Q_BC vs ADMM iteration (Fig. 12)": plot_q_bc(methods, out / "q_bc.png"),
