@@ -80,3 +80,22 @@ def test_matched_steps_is_trajectories_times_horizon_times_iterations(tmp_path, 
     assert "--task is required" in capsys.readouterr().err
     assert main(["train", "ppo", "--task", "kuka3-reach", "--steps", "0", "--out", str(tmp_path / "o")]) == 2
     assert "steps must be" in capsys.readouterr().err
+
+
+def test_ctrl_c_still_writes_the_policy(tmp_path, monkeypatch):
+    from stable_baselines3 import PPO
+
+    original = PPO.learn
+
+    def interrupted_learn(self, *args, **kwargs):
+        original(self, total_timesteps=300, callback=kwargs.get("callback"))  # one rollout, then Ctrl-C
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(PPO, "learn", interrupted_learn)
+    cfg = ppo.PPOConfig(
+        task="cartpole-swingup", steps=10_000, n_envs=1, n_steps=300, batch_size=100, n_epochs=1
+    )
+    result = ppo.train(cfg, tmp_path / "run", progress=False, verbose=False)
+    assert result.interrupted and result.timesteps == 300
+    assert (tmp_path / "run" / "policy.pt").is_file() and (tmp_path / "run" / "sb3_model.zip").is_file()
+    load_policy(tmp_path / "run")
