@@ -91,6 +91,8 @@ class VeronicaConfig:
         backend: ``local`` (processes) or ``ray`` (a Ray cluster at ``address``).
         address: Ray cluster address (``None`` starts a local Ray instance).
         device: ``auto``, ``cpu`` or ``cuda`` for the policy training.
+        torch_threads: CPU threads for the policy training; the papers' small networks train several
+            times faster on one thread than on two (measured: docs/BENCHMARKS.md).
         eval_episodes: held-out initial states for the final closed-loop check on the TO model.
     """
 
@@ -126,6 +128,7 @@ class VeronicaConfig:
     backend: Literal["local", "ray"] = "local"
     address: str | None = None
     device: Literal["auto", "cpu", "cuda"] = "auto"
+    torch_threads: int = 1
     eval_episodes: int = 100
 
     def validate(self) -> VeronicaConfig:
@@ -144,7 +147,8 @@ class VeronicaConfig:
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
                 raise UsageError(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}.")
-        positive_ints = ("num_trajectories", "admm_iterations", "patience", "batch_size", "solver_max_iter")
+        positive_ints = ("num_trajectories", "admm_iterations", "patience", "batch_size", "solver_max_iter",
+                         "torch_threads")
         for name in positive_ints:
             if int(getattr(self, name)) < 1:
                 raise UsageError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}.")
@@ -493,6 +497,8 @@ def train(
     fit_cfg = cfg.fit_config()
     settings = SolverSettings(max_iter=cfg.solver_max_iter)
     writer = _tensorboard(out)
+    threads_before = torch.get_num_threads()
+    torch.set_num_threads(cfg.torch_threads)
     own_pool = pool is None and cfg.backend == "local"
     if own_pool:
         pool = TrajoptPool(cfg.workers)
@@ -589,6 +595,7 @@ def train(
                 print(f"[{cfg.algorithm}] iteration {p + 1}/{max_iter}: Q_BC {record.q_bc:.4g}, reg {record.reg:.3g}, "
                       f"primal {primal:.3g}, dual {dual:.3g}, TO {t_to:.1f}s, policy {t_policy:.1f}s", flush=True)  # fmt: skip
     finally:
+        torch.set_num_threads(threads_before)
         if own_pool:
             pool.close()
         if writer is not None:
