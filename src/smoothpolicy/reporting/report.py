@@ -303,6 +303,9 @@ def plot_q_bc(methods: Sequence[MethodData], out: Path) -> Path | None:
     for name, recs in series:
         it = [int(r.get("iteration", i)) + 1 for i, r in enumerate(recs)]
         ax.plot(it, [r["q_bc"] for r in recs], "o-", lw=1.3, label=name)
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("ADMM iteration")
     ax.set_ylabel("Q_BC (behaviour-cloning loss)")
     ax.set_yscale("log")
