@@ -91,6 +91,31 @@ def bare_crocoddyl(task, settings):
     return solve_all
 
 
+def _spin(n):
+    s = 0
+    for i in range(n):
+        s += i * i % 7
+    return s
+
+
+def parallel_ceiling(n=4_000_000, repeats=3):
+    """Control: speed-up of 2 processes over 1 on the same pure-Python work (what the machine allows now)."""
+    import multiprocessing as mp
+
+    best1 = best2 = float("inf")
+    with mp.get_context("spawn").Pool(2) as p:
+        p.map(_spin, [10, 10])
+        for _ in range(repeats):
+            t = time.perf_counter()
+            _spin(n)
+            _spin(n)
+            best1 = min(best1, time.perf_counter() - t)
+            t = time.perf_counter()
+            p.map(_spin, [n, n])
+            best2 = min(best2, time.perf_counter() - t)
+    return best1 / best2
+
+
 def _worker_cpu(pool):
     """CPU seconds used so far by the pool's worker processes (from /proc)."""
     tick = os.sysconf("SC_CLK_TCK")
@@ -192,6 +217,9 @@ def main() -> None:
                 line += f" {r[f'ray_{start}']:.1f} | {r[f'ray_{start}'] / r[f'w2_{start}']:.2f}x |"
             print(line)
     print("load average at end (1, 5, 15 min): " + ", ".join(f"{v:.2f}" for v in os.getloadavg()))
+    print(
+        f"control: 2 processes / 1 process on pure-Python work, same machine now: {parallel_ceiling():.2f}x"
+    )
     for r in rows:
         print(
             f"{r['task']}: mean BoxFDDP iterations (cold) {r['iters']:.1f}; "
