@@ -14,8 +14,9 @@ from smoothpolicy.trajopt import solve_many, trajectory_cost
 
 @pytest.mark.parametrize("name", ["kuka3-reach", "cartpole-swingup"])
 def test_replaying_the_to_controls_matches_the_to_trajectory(name):
-    # Tolerance: the engines agree to ~1e-13 per step; over the 300 open-loop steps the difference grows to
-    # ~1e-5 (unstable open-loop dynamics), so states within 1e-3 and costs within 1e-3 relative.
+    # Tolerance: the engines agree to ~1e-13 per step (tests/trajopt/test_engines.py); over the 300
+    # open-loop steps the difference grows (measured: 8e-6 kuka3, 2e-8 cart-pole in state; cost 2e-7
+    # relative), so states within 1e-4 and costs within 1e-5 relative.
     task = make_task(name)
     rng = np.random.default_rng(0)
     x0s, goals = task.sample_initial_states(2, rng), task.sample_goals(2, rng)
@@ -23,9 +24,9 @@ def test_replaying_the_to_controls_matches_the_to_trajectory(name):
     assert sol.converged.all()
     ro = replay_controls(task, x0s, goals, sol.U)
     assert not ro.diverged.any()
-    np.testing.assert_allclose(ro.X, sol.X, atol=1e-3, rtol=0)
+    np.testing.assert_allclose(ro.X, sol.X, atol=1e-4, rtol=0)
     np.testing.assert_allclose(ro.U, sol.U)
-    np.testing.assert_allclose(ro.cost, sol.costs, rtol=1e-3)
+    np.testing.assert_allclose(ro.cost, sol.costs, rtol=1e-5)
     assert ro.task_error.max() < 0.01
 
 
