@@ -560,6 +560,9 @@ def _add_compare(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--mass", type=float, default=-0.25, help="link-mass change (kg) of the model mismatch")
     p.add_argument("--title", default=None, help="report title")
+    p.add_argument(
+        "--also", default="", help="further disturbances for the report, comma-separated (e.g. sensor:0.05 for Fig. 3c)"
+    )
     _add_eval_options(p)
     p.set_defaults(func=_cmd_compare)
 
@@ -572,6 +575,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     if not args.zeta >= 0:
         raise UsageError(f"--zeta {args.zeta} must be a noise radius >= 0.")
     labels = ["none", f"sensor:{args.zeta:g}", f"transition:{args.zeta:g}", f"mass:{args.mass:g}"]
+    labels += [a.strip() for a in args.also.split(",") if a.strip() and a.strip() not in labels]
     out = ensure_writable_dir(args.out)
     infos, disturbances, baseline, bpath = _eval_setup(args, args.runs, labels)
     names = [i.name for i in infos]

@@ -13,7 +13,7 @@ from smoothpolicy.runio import UsageError
 from smoothpolicy.tasks import make_task
 
 TASK = "cartpole-swingup"
-LABELS = ["none", "sensor:0.01", "transition:0.01", "mass:-0.25"]
+LABELS = ["none", "sensor:0.01", "transition:0.01", "mass:-0.25", "sensor:0.05"]  # the last one via --also
 
 
 def make_run(folder, seed, config, metrics):
@@ -54,6 +54,8 @@ def test_compare_two_tiny_runs_writes_report_figures_and_table(tmp_path, capsys)
         "--workers",
         "0",
         "--no-progress",
+        "--also",
+        "sensor:0.05",
     ]
     assert main(argv) == 0
     report = (out / "report.md").read_text()
