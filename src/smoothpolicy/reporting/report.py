@@ -195,10 +195,15 @@ def plot_cost_percentiles(
 ) -> Path:
     plt = _plt()
     n = len(disturbances)
-    fig, axes = plt.subplots(1, n, figsize=(3.4 * n + 0.6, 3.4), squeeze=False)
+    cols = n if n <= 4 else math.ceil(n / 2)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(3.4 * cols + 0.6, 3.1 * rows + 0.7), squeeze=False, sharey=True
+    )
+    flat = [ax for row in axes for ax in row]
     base = _percentile_curve(baseline_cost)
     cap = 2.0 * float(np.nanmax(np.where(np.isfinite(baseline_cost), baseline_cost, np.nan)))
-    for ax, label in zip(axes[0], disturbances):
+    for ax, label in zip(flat, disturbances):
         for m in methods:
             ax.plot(
                 PERCENTILE_GRID, _percentile_curve(m.evals[label]["episodes"]["cost"]), lw=1.5, label=m.name
@@ -212,9 +217,13 @@ def plot_cost_percentiles(
         ax.set_title(row_name(label))
         ax.set_xlabel("percentile (%)")
         ax.set_xlim(0, 100)
-    axes[0][0].set_ylabel("episode cost" + (" (log scale)" if log else " (capped at 2 × max baseline)"))
-    axes[0][-1].legend(loc="upper left", fontsize=7)
-    fig.tight_layout()
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    for row in axes:
+        row[0].set_ylabel("episode cost" + (" (log scale)" if log else "\n(capped at 2 × max baseline)"))
+    handles, names = flat[0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="lower center", ncol=min(len(names), 7), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.09 / rows, 1, 1))
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
