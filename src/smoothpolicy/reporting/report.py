@@ -230,13 +230,16 @@ def plot_cost_percentiles(
 
 
 def _joint_units(task_name: str | None) -> tuple[list[str], list[str], list[str], list[int]]:
-    """Names, control units and position units of the actuated joints of a task."""
+    """Names, control units and position units of the actuated joints of a task (from its URDF joint types)."""
+    import xml.etree.ElementTree as ET
+
     if task_name not in TASKS:
         return [], [], [], []
     task = make_task(task_name)
+    kinds = {j.get("name"): j.get("type") for j in ET.fromstring(task.robot_description()).iter("joint")}
     idx = list(task.actuated_indices)
     names = [task.joint_names[i] for i in idx]
-    prismatic = [task.observation_kind == "cartpole" and i == 0 for i in idx]
+    prismatic = [kinds.get(n) == "prismatic" for n in names]
     u_units = ["N" if p else "N m" for p in prismatic]
     q_units = ["m" if p else "rad" for p in prismatic]
     return names, u_units, q_units, idx
