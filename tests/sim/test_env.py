@@ -94,3 +94,12 @@ def test_cartpole_force_acts_on_the_cart_only():
     env.reset(options={"x0": np.zeros(4)})
     env.step(np.array([1e6]))  # clipped to the 20 N limit
     np.testing.assert_allclose(env.state, x)
+
+
+def test_gym_make_passes_the_disturbance():
+    nominal = gym.make(env_id("kuka3-reach")).unwrapped
+    light = gym.make(env_id("kuka3-reach"), disturbance="mass:-0.25").unwrapped
+    assert light.disturbance.kind == "mass"
+    assert light.model.body_mass.sum() < nominal.model.body_mass.sum() - 7 * 0.25 + 1e-9
+    with pytest.raises(ValueError, match="unknown kind"):
+        gym.make(env_id("kuka3-reach"), disturbance="wind:3")
