@@ -10,6 +10,7 @@ Both run the same job function, so for the same inputs they return the same arra
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import multiprocessing as mp
 import os
@@ -63,6 +64,8 @@ class TrajoptResult:
         status: ``(N,)`` strings, each ``"converged"``, ``"not_converged"`` or ``"diverged"``.
         task: the task key (``Task.key``).
         settings: the solver settings used.
+        K: ``(N, T, nu, nx)`` feedback gains when ``settings.gains`` is set (NaN where diverged), else
+            ``None``.
     """
 
     X: np.ndarray
@@ -72,6 +75,7 @@ class TrajoptResult:
     status: np.ndarray
     task: str
     settings: SolverSettings = field(default_factory=SolverSettings)
+    K: np.ndarray | None = None
 
     @property
     def converged(self) -> np.ndarray:
@@ -133,6 +137,7 @@ def _run_job(task: Task, job: _Job) -> dict[str, np.ndarray]:
     costs = np.empty(n)
     iters = np.empty(n, dtype=np.int64)
     status = np.empty(n, dtype="<U13")
+    K = np.empty((n, T, task.nu, task.nx)) if job.settings.gains else None
     for r in range(n):
         if job.crash_once is not None and int(job.indices[r]) == job.crash_once[0]:
             flag = job.crash_once[1]
@@ -155,7 +160,10 @@ def _run_job(task: Task, job: _Job) -> dict[str, np.ndarray]:
             settings=job.settings,
         )
         X[r], U[r], costs[r], iters[r], status[r] = sol.X, sol.U, sol.cost, sol.iterations, sol.status
+        if K is not None:
+            K[r] = sol.K
     return {
+        "K": K,
         "indices": job.indices,
         "X": X,
         "U": U,
@@ -228,16 +236,19 @@ class _Collector:
         self.costs = np.full(N, np.nan)
         self.iterations = np.zeros(N, dtype=np.int64)
         self.status = np.full(N, "diverged", dtype="<U13")
+        self.K = np.full((N, task.T, task.nu, task.nx), np.nan) if settings.gains else None
 
     def add(self, out: dict[str, np.ndarray]) -> int:
         i = out["indices"]
         self.X[i], self.U[i], self.costs[i] = out["X"], out["U"], out["costs"]
         self.iterations[i], self.status[i] = out["iterations"], out["status"]
+        if self.K is not None:
+            self.K[i] = out["K"]
         return len(i)
 
     def result(self) -> TrajoptResult:
         return TrajoptResult(
-            self.X, self.U, self.costs, self.iterations, self.status, self.task.key, self.settings
+            self.X, self.U, self.costs, self.iterations, self.status, self.task.key, self.settings, self.K
         )
 
 
@@ -520,7 +531,7 @@ def solve_many(
     """
     settings = settings or SolverSettings()
     if max_iter is not None:
-        settings = SolverSettings(int(max_iter), settings.th_stop, settings.init_reg)
+        settings = dataclasses.replace(settings, max_iter=int(max_iter))
     if backend == "ray":
         full = _prepare(task, x0s, goals, refs, warm_start, settings, None)
         return _ray_solve(

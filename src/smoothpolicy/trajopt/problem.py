@@ -41,11 +41,14 @@ class SolverSettings:
         max_iter: iteration cap per solve.
         th_stop: Crocoddyl's stopping threshold (on the expected improvement).
         init_reg: initial regularization of each solve.
+        gains: also return the feedback gains ``K`` of the last backward pass (the local policy
+            ``u ≈ u* − K (x − x*)``; BoxFDDP zeroes the rows of controls at their bounds).
     """
 
     max_iter: int = 300
     th_stop: float = 1e-9
     init_reg: float = 1e-9
+    gains: bool = False
 
     def as_dict(self) -> dict[str, float | int | str]:
         """JSON-ready copy (written into dataset metadata)."""
@@ -54,18 +57,23 @@ class SolverSettings:
             "max_iter": self.max_iter,
             "th_stop": self.th_stop,
             "init_reg": self.init_reg,
+            "gains": self.gains,
         }
 
 
 @dataclass(frozen=True)
 class Solution:
-    """One solve. ``X (T+1, nx)``, ``U (T, nu)``; NaN-filled when ``status == "diverged"``."""
+    """One solve. ``X (T+1, nx)``, ``U (T, nu)``; NaN-filled when ``status == "diverged"``.
+
+    ``K (T, nu, nx)``: the feedback gains when ``SolverSettings.gains`` is set, else ``None``.
+    """
 
     X: np.ndarray
     U: np.ndarray
     cost: float
     iterations: int
     status: str
+    K: np.ndarray | None = None
 
 
 class TaskProblem:
@@ -239,15 +247,17 @@ class TaskProblem:
         try:
             converged = bool(solver.solve(xs, us, int(settings.max_iter), False, float(settings.init_reg)))
         except Exception:  # a numerical failure inside Crocoddyl is reported as a divergence
-            return self._diverged()
+            return self._diverged(gains=settings.gains)
         X = np.array(solver.xs)
         U = np.array(solver.us)[:, self._act_idx]
         cost = float(solver.cost)
-        if not (np.all(np.isfinite(X)) and np.all(np.isfinite(U)) and np.isfinite(cost)):
-            return self._diverged(int(solver.iter))
-        return Solution(X, U, cost, int(solver.iter), "converged" if converged else "not_converged")
+        K = np.array(solver.K)[:, self._act_idx] if settings.gains else None
+        finite = np.all(np.isfinite(X)) and np.all(np.isfinite(U)) and np.isfinite(cost)
+        if not finite or (K is not None and not np.all(np.isfinite(K))):
+            return self._diverged(int(solver.iter), gains=settings.gains)
+        return Solution(X, U, cost, int(solver.iter), "converged" if converged else "not_converged", K)
 
-    def _diverged(self, iterations: int = 0) -> Solution:
+    def _diverged(self, iterations: int = 0, gains: bool = False) -> Solution:
         t = self.task
         return Solution(
             np.full((t.T + 1, t.nx), np.nan),
@@ -255,6 +265,7 @@ class TaskProblem:
             float("nan"),
             iterations,
             "diverged",
+            np.full((t.T, t.nu, t.nx), np.nan) if gains else None,
         )
 
     def rollout(self, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
