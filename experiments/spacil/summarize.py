@@ -37,3 +37,22 @@ def main(root: str = "runs/spacil") -> None:
 
 if __name__ == "__main__":
     main(*sys.argv[1:])
+
+
+def curves(env_dir: str, every: int = 20) -> None:
+    """Evaluation return (mean action, mean over seeds) every ``every`` iterations, GAIL vs SPaCIL."""
+    from smoothpolicy.runio import read_jsonl
+
+    out = {}
+    for algo in ("gail", "spacil"):
+        runs = [read_jsonl(p) for p in sorted(Path(env_dir).glob(f"{algo}-seed*/metrics.jsonl"))]
+        out[algo] = {
+            r["iteration"]: np.mean([run[r["iteration"] - 1]["eval_return"] for run in runs])
+            for r in runs[0]
+            if r["iteration"] % every == 0 and all(len(run) >= r["iteration"] for run in runs)
+        }
+    its = sorted(out["gail"])
+    print("| iteration | " + " | ".join(str(i) for i in its) + " |")
+    print("|---|" + "---|" * len(its))
+    for algo in ("gail", "spacil"):
+        print(f"| {algo} | " + " | ".join(f"{out[algo].get(i, float('nan')):.1f}" for i in its) + " |")
