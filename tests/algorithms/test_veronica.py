@@ -164,3 +164,27 @@ def test_a_non_finite_loss_stops_the_policy_update_with_a_clear_message():
     with pytest.raises(NonFiniteLossError, match="the policy loss became inf at epoch 1"):
         fit_policy(task, policy, X, U, torch.zeros(16, task.nq), FitConfig(epochs=1),
                    generator=torch.Generator().manual_seed(0))  # fmt: skip
+
+
+def test_feedback_augmentation_labels_follow_the_local_feedback_law_and_the_limits():
+    from smoothpolicy.algorithms.veronica import feedback_augmentation
+
+    rng = np.random.default_rng(0)
+    N, T, nx, nu = 2, 4, 3, 2
+    X, U = rng.normal(size=(N, T + 1, nx)), rng.normal(size=(N, T, nu))
+    K = rng.normal(size=(N, T, nu, nx)) * 50
+    lb, ub = np.full(nu, -3.0), np.full(nu, 3.0)
+    std = np.array([0.1, 0.2, 0.3])
+    Xa, Ua = feedback_augmentation(X, U, K, 3, std, np.random.default_rng(1), lb, ub)
+    assert Xa.shape == (N, 3 * T, nx) and Ua.shape == (N, 3 * T, nu)
+    clipped = 0
+    for i in range(N):
+        for c in range(3):
+            for t in range(T):
+                xi = Xa[i, c * T + t] - X[i, t]
+                expected = np.clip(U[i, t] - K[i, t] @ xi, lb, ub)
+                np.testing.assert_allclose(Ua[i, c * T + t], expected, rtol=1e-12)
+                clipped += int(np.any(np.abs(U[i, t] - K[i, t] @ xi) > 3.0))
+    assert clipped > 0  # the limits were exercised
+    deviations = (Xa.reshape(N, 3, T, nx) - X[:, None, :T]).reshape(-1, nx)
+    np.testing.assert_allclose(deviations.std(0) / std, 1.0, atol=0.5)

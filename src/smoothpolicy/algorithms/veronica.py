@@ -31,6 +31,7 @@ from smoothpolicy import __version__
 from smoothpolicy.algorithms.policy_fit import (
     FitConfig,
     NonFiniteLossError,
+    bc_loss,
     fit_policy,
     observation_torch,
     state_policy,
@@ -86,6 +87,12 @@ class VeronicaConfig:
         weight_decay: AdamW weight decay.
         grad_clip: gradient-norm clip (``inf`` = none).
         average_fraction: model averaging over the last fraction of epochs.
+        augment: perturbed copies of every training point labelled by the TO's own feedback law
+            ``u* − K (x − x*)`` (our addition, in the spirit of Mordatch & Todorov 2014; 0 = the paper's
+            plain behaviour cloning). It teaches the policy how to correct a deviation, which an
+            unstable task such as the cart-pole's upright balance needs.
+        augment_std_q: std of the position part of those perturbations (rad or m).
+        augment_std_v: std of the velocity part (rad/s or m/s).
         solver_max_iter: BoxFDDP iteration cap per solve.
         workers: TO worker processes (``0`` = in this process; ``None`` = one per CPU).
         backend: ``local`` (processes) or ``ray`` (a Ray cluster at ``address``).
@@ -123,6 +130,9 @@ class VeronicaConfig:
     weight_decay: float = 1e-2
     grad_clip: float = math.inf
     average_fraction: float = 0.25
+    augment: int = 0
+    augment_std_q: float = 0.05
+    augment_std_v: float = 0.2
     solver_max_iter: int = 200
     workers: int | None = None
     backend: Literal["local", "ray"] = "local"
@@ -147,12 +157,18 @@ class VeronicaConfig:
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
                 raise UsageError(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}.")
-        positive_ints = ("num_trajectories", "admm_iterations", "patience", "batch_size", "solver_max_iter",
-                         "torch_threads")
+        positive_ints = (
+            "num_trajectories",
+            "admm_iterations",
+            "patience",
+            "batch_size",
+            "solver_max_iter",
+            "torch_threads",
+        )
         for name in positive_ints:
             if int(getattr(self, name)) < 1:
                 raise UsageError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}.")
-        for name in ("epochs", "adv_steps", "pl_steps", "eval_episodes"):
+        for name in ("epochs", "adv_steps", "pl_steps", "eval_episodes", "augment"):
             if int(getattr(self, name)) < 0:
                 raise UsageError(f"{name} must be an integer >= 0, got {getattr(self, name)!r}.")
         for name in ("eps", "lr", "grad_clip"):
@@ -215,7 +231,7 @@ class VeronicaConfig:
 # a few minutes, kuka3 in well under 20) and still gives a policy that reaches its goals.
 _PAPER: dict[str, dict[str, Any]] = {
     "cartpole-swingup": dict(num_trajectories=1000, hidden=(8, 8), epochs=300, admm_iterations=15,
-                             lr=1e-3, lr_adv=5e-4, eps=1e-2, adv_steps=1, rho_x=10.0),
+                             lr=1e-3, lr_adv=5e-4, eps=1e-2, adv_steps=1, rho_x=10.0, augment=4),
     "kuka3-reach": dict(num_trajectories=5000, hidden=(64, 64), epochs=300, admm_iterations=15,
                         lr=1e-3, lr_adv=5e-3, eps=5e-3, adv_steps=1, rho_x=10.0),
     "kuka5-reach": dict(num_trajectories=5000, hidden=(64, 64, 64), epochs=300, admm_iterations=15,
@@ -225,8 +241,8 @@ _PAPER: dict[str, dict[str, Any]] = {
                         rho_x=10.0),
 }  # fmt: skip
 _QUICK: dict[str, dict[str, Any]] = {
-    "cartpole-swingup": dict(num_trajectories=60, hidden=(8, 8), epochs=30, admm_iterations=4,
-                             lr=3e-3, lr_adv=5e-4, eps=1e-2, batch_size=256),
+    "cartpole-swingup": dict(num_trajectories=40, hidden=(8, 8), epochs=15, admm_iterations=3,
+                             lr=3e-3, lr_adv=5e-4, eps=1e-2, batch_size=256, augment=4),
     "kuka3-reach": dict(num_trajectories=200, hidden=(64, 64), epochs=40, admm_iterations=4,
                         lr=1e-3, lr_adv=5e-3, eps=5e-3, batch_size=256),
     "kuka5-reach": dict(num_trajectories=200, hidden=(64, 64, 64), epochs=40, admm_iterations=4,
@@ -368,6 +384,34 @@ def pl_update(
     return X_PL, U_PL, before, after
 
 
+def feedback_augmentation(
+    X: np.ndarray,
+    U: np.ndarray,
+    K: np.ndarray,
+    copies: int,
+    std: np.ndarray,
+    rng: np.random.Generator,
+    u_lb: np.ndarray,
+    u_ub: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Perturbed copies of trajectory points labelled by the local feedback law of the TO.
+
+    ``X (N, T+1, nx)``, ``U (N, T, nu)``, ``K (N, T, nu, nx)``; for every knot ``t < T`` and copy,
+    ``x̃ = x_t + ξ`` with ``ξ ~ N(0, diag(std²))`` and ``ũ = clip(u_t − K_t ξ, u_lb, u_ub)``.
+
+    Returns:
+        ``(X̃ (N, copies·T, nx), Ũ (N, copies·T, nu))``.
+    """
+    N, T = U.shape[:2]
+    xi = rng.normal(size=(copies, N, T, X.shape[-1])) * std
+    Xa = X[None, :, :T] + xi
+    Ua = np.clip(U[None] - np.einsum("ntij,cntj->cnti", K, xi), u_lb, u_ub)
+    return (
+        Xa.transpose(1, 0, 2, 3).reshape(N, copies * T, -1),
+        Ua.transpose(1, 0, 2, 3).reshape(N, copies * T, -1),
+    )
+
+
 def _rms(a: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(a)))) if a.size else 0.0
 
@@ -495,7 +539,7 @@ def train(
         )
     policy.to(device)
     fit_cfg = cfg.fit_config()
-    settings = SolverSettings(max_iter=cfg.solver_max_iter)
+    settings = SolverSettings(max_iter=cfg.solver_max_iter, gains=cfg.augment > 0)
     writer = _tensorboard(out)
     threads_before = torch.get_num_threads()
     torch.set_num_threads(cfg.torch_threads)
@@ -538,11 +582,22 @@ def train(
             phase(p, "policy")
             t0 = time.perf_counter()
             Xp, Up, Gp = (t.to(device) for t in to_points(task, state.X_PL[idx], state.U_PL[idx], goals[idx]))
+            Xf, Uf, Gf = Xp, Up, Gp
+            if cfg.augment > 0:  # feedback-law copies around the points (see VeronicaConfig.augment)
+                std = np.array([cfg.augment_std_q] * task.nq + [cfg.augment_std_v] * task.nv)
+                Xa, Ua = feedback_augmentation(state.X_PL[idx], state.U_PL[idx], sol.K[status != "diverged"],
+                                               cfg.augment, std, np.random.default_rng([cfg.seed, p]), lb, ub)  # fmt: skip
+                Ga = np.repeat(goals[idx], cfg.augment * task.T, axis=0)
+                Xf = torch.cat([Xp, torch.as_tensor(Xa.reshape(-1, task.nx), dtype=Xp.dtype, device=device)])
+                Uf = torch.cat([Up, torch.as_tensor(Ua.reshape(-1, task.nu), dtype=Up.dtype, device=device)])
+                Gf = torch.cat([Gp, torch.as_tensor(Ga, dtype=Gp.dtype, device=device)])
             if p == 0 and policy.normalizer is not None:  # fitted once on the first data, then frozen
-                policy.normalizer.update(observation_torch(task, Xp, Gp).double().cpu())
+                policy.normalizer.update(observation_torch(task, Xf, Gf).double().cpu())
             gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + p)
-            stats = fit_policy(task, policy, Xp, Up, Gp, fit_cfg, generator=gen, progress=progress,
+            stats = fit_policy(task, policy, Xf, Uf, Gf, fit_cfg, generator=gen, progress=progress,
                                desc=f"policy {p + 1}/{max_iter}")  # fmt: skip
+            if cfg.augment > 0:  # Q_BC is reported on the trajectory points themselves
+                stats["q_bc"] = bc_loss(task, policy, Xp, Up, Gp)
             t_policy = time.perf_counter() - t0
 
             # 3. primal PL update (Eq. 5) and 4. dual update (Eq. 8)
