@@ -88,7 +88,7 @@ class VeronicaConfig:
         grad_clip: gradient-norm clip (``inf`` = none).
         average_fraction: model averaging over the last fraction of epochs.
         augment: perturbed copies of every training point labelled by the TO's own feedback law
-            ``u* − K (x − x*)`` (our addition, in the spirit of Mordatch & Todorov 2014; 0 = the paper's
+            ``u* − K (x − x*)`` (``K`` from the first, consensus-free TO pass) (our addition, in the spirit of Mordatch & Todorov 2014; 0 = the paper's
             plain behaviour cloning). It teaches the policy how to correct a deviation, which an
             unstable task such as the cart-pole's upright balance needs.
         augment_std_q: std of the position part of those perturbations (rad or m).
@@ -301,6 +301,7 @@ class _State:
     U_PL: np.ndarray | None = None
     lam_X: np.ndarray | None = None
     lam_U: np.ndarray | None = None
+    K0: np.ndarray | None = None  # feedback gains of the consensus-free first TO pass (augmentation)
     best_q_bc: float = math.inf
     since_best: int = 0
     done: bool = False
@@ -425,7 +426,7 @@ def _save_checkpoint(out: Path, state: _State, policy: ControlPolicy) -> None:
         "format": CHECKPOINT_FORMAT,
         "iteration": state.iteration,
         "active": t(state.active),
-        "arrays": {k: t(getattr(state, k)) for k in ("X_TO", "U_TO", "X_PL", "U_PL", "lam_X", "lam_U")},
+        "arrays": {k: t(getattr(state, k)) for k in ("X_TO", "U_TO", "X_PL", "U_PL", "lam_X", "lam_U", "K0")},
         "best_q_bc": state.best_q_bc,
         "since_best": state.since_best,
         "done": state.done,
@@ -445,6 +446,7 @@ def _load_checkpoint(out: Path, policy: ControlPolicy) -> _State:
         )
     policy.load_state_dict(blob["policy"])
     arrays = {k: None if v is None else v.numpy() for k, v in blob["arrays"].items()}
+    arrays.setdefault("K0", None)
     return _State(
         iteration=int(blob["iteration"]), active=blob["active"].numpy(), best_q_bc=float(blob["best_q_bc"]),
         since_best=int(blob["since_best"]), done=bool(blob["done"]), **arrays,
@@ -539,7 +541,7 @@ def train(
         )
     policy.to(device)
     fit_cfg = cfg.fit_config()
-    settings = SolverSettings(max_iter=cfg.solver_max_iter, gains=cfg.augment > 0)
+    settings = SolverSettings(max_iter=cfg.solver_max_iter)
     writer = _tensorboard(out)
     threads_before = torch.get_num_threads()
     torch.set_num_threads(cfg.torch_threads)
@@ -560,13 +562,19 @@ def train(
                 refs = AdmmRefs(X_ref=state.X_PL[idx] - state.lam_X[idx], U_ref=state.U_PL[idx] - state.lam_U[idx],
                                 rho_x=cfg.rho_x, rho_u=cfg.rho_u)  # fmt: skip
             warm = None if state.X_TO is None else (state.X_TO[idx], state.U_TO[idx])
-            sol = solve_many(task, x0s[idx], goals[idx], refs=refs, warm_start=warm, settings=settings, pool=pool,
+            # The augmentation uses the task's own feedback law: gains of the first, consensus-free pass.
+            gains = cfg.augment > 0 and state.K0 is None
+            sol = solve_many(task, x0s[idx], goals[idx], refs=refs, warm_start=warm, pool=pool,
+                             settings=dataclasses.replace(settings, gains=gains),
                              workers=cfg.workers, backend=cfg.backend, address=cfg.address, progress=progress)  # fmt: skip
             status = np.asarray(sol.status)
             if state.X_TO is None:
                 state.X_TO = np.full((cfg.num_trajectories, task.T + 1, task.nx), np.nan)
                 state.U_TO = np.full((cfg.num_trajectories, task.T, task.nu), np.nan)
             state.X_TO[idx], state.U_TO[idx] = sol.X, sol.U
+            if gains:
+                state.K0 = np.full((cfg.num_trajectories, task.T, task.nu, task.nx), np.nan)
+                state.K0[idx] = sol.K
             state.active[idx[status == "diverged"]] = False
             idx = np.flatnonzero(state.active)
             if idx.size == 0:
@@ -585,7 +593,7 @@ def train(
             Xf, Uf, Gf = Xp, Up, Gp
             if cfg.augment > 0:  # feedback-law copies around the points (see VeronicaConfig.augment)
                 std = np.array([cfg.augment_std_q] * task.nq + [cfg.augment_std_v] * task.nv)
-                Xa, Ua = feedback_augmentation(state.X_PL[idx], state.U_PL[idx], sol.K[status != "diverged"],
+                Xa, Ua = feedback_augmentation(state.X_PL[idx], state.U_PL[idx], state.K0[idx],
                                                cfg.augment, std, np.random.default_rng([cfg.seed, p]), lb, ub)  # fmt: skip
                 Ga = np.repeat(goals[idx], cfg.augment * task.T, axis=0)
                 Xf = torch.cat([Xp, torch.as_tensor(Xa.reshape(-1, task.nx), dtype=Xp.dtype, device=device)])

@@ -108,10 +108,13 @@ def cartpole_swingup() -> Task:
         T=300,
         u_lb=(-CARTPOLE_FORCE_LIMIT,),
         u_ub=(CARTPOLE_FORCE_LIMIT,),
-        # running: mild goal tracking (cart position and angle), light velocity damping
-        state_weights=(0.1, 0.1, 0.01, 0.01),
-        control_weights=(1e-3,),
-        terminal_state_weights=(1e4, 1e4, 1e3, 1e3),
+        # Running goal tracking strong enough that the optimum swings up at once and then holds, so
+        # the optimal controller is nearly time-invariant (a policy of the state alone can imitate it);
+        # with a weak running and a heavy terminal cost the TO waits for the end of the horizon and
+        # behaviour cloning failed in closed loop (docs/TASKS.md).
+        state_weights=(1.0, 5.0, 0.1, 0.1),
+        control_weights=(1e-2,),
+        terminal_state_weights=(100.0, 100.0, 10.0, 10.0),
         x0_nominal=(0.0, 0.0, 0.0, 0.0),
         x0_halfwidth=(0.1, 0.1, 0.0, 0.0),
         goal_nominal=(0.0, math.pi),

@@ -194,6 +194,8 @@ class TaskProblem:
         if self._fully_actuated:  # hold the arm against gravity at x0, within the limits
             lb, ub = self.task.control_limits
             u = np.clip(gravity_torques(self.task, x0[: self.task.nq])[0], lb, ub)
+        else:  # a tiny push: from exactly hanging at rest, u = 0 is a symmetric saddle DDP cannot leave
+            u[list(self._act_idx)] = 1e-3
         return [x0.copy() for _ in range(T + 1)], [u.copy() for _ in range(T)]
 
     # ------------------------------------------------------------------------------------------ solve
