@@ -329,7 +329,9 @@ def _int_tuple(text: str) -> tuple[int, ...]:
     try:
         return tuple(int(v) for v in text.split(","))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"hidden must be comma-separated integers like 64,64, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"hidden must be comma-separated integers like 64,64, got {text!r}"
+        ) from None
 
 
 def _add_train_veronica(tsub: argparse._SubParsersAction, name: str) -> None:
@@ -372,12 +374,16 @@ def _cmd_train_veronica(args: argparse.Namespace) -> int:
               file=sys.stderr)  # fmt: skip
         return 130
     last = result.records[-1] if result.records else {}
-    print(f"{args.algorithm_name} run finished: {len(result.records)} iteration(s), Q_BC {last.get('q_bc', float('nan')):.4g}")
+    print(
+        f"{args.algorithm_name} run finished: {len(result.records)} iteration(s), Q_BC {last.get('q_bc', float('nan')):.4g}"
+    )
     if result.evaluation:
         print(f"median task error on the TO model over {result.evaluation['episodes']} held-out states: "
               f"{result.evaluation['median_task_error']:.4g} m")  # fmt: skip
     print(f"policy:  {result.out_dir / 'policy.pt'}")
-    print(f"metrics: {result.out_dir / 'metrics.jsonl'}  (TensorBoard: tensorboard --logdir {result.out_dir / 'tb'})")
+    print(
+        f"metrics: {result.out_dir / 'metrics.jsonl'}  (TensorBoard: tensorboard --logdir {result.out_dir / 'tb'})"
+    )
     return 0
 
 
@@ -561,7 +567,9 @@ def _add_compare(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mass", type=float, default=-0.25, help="link-mass change (kg) of the model mismatch")
     p.add_argument("--title", default=None, help="report title")
     p.add_argument(
-        "--also", default="", help="further disturbances for the report, comma-separated (e.g. sensor:0.05 for Fig. 3c)"
+        "--also",
+        default="",
+        help="further disturbances for the report, comma-separated (e.g. sensor:0.05 for Fig. 3c)",
     )
     _add_eval_options(p)
     p.set_defaults(func=_cmd_compare)
