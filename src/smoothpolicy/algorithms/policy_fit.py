@@ -149,8 +149,8 @@ def fit_policy(
             loss = fit + cfg.alpha * r
             if not torch.isfinite(loss):
                 raise NonFiniteLossError(
-                    f"the policy loss became {float(loss)} at epoch {epoch + 1} (BC {float(fit):.4g}, "
-                    f"regularizer {float(r):.4g}); lower lr or lr_adv, or set grad_clip."
+                    f"the policy loss became {float(loss.detach())} at epoch {epoch + 1} (BC {float(fit.detach()):.4g}, "
+                    f"regularizer {float(r.detach()):.4g}); lower lr or lr_adv, or set grad_clip."
                 )
             opt.zero_grad(set_to_none=True)
             loss.backward()
