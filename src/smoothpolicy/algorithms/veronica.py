@@ -655,8 +655,10 @@ def train(
             _save_checkpoint(out, state, policy)
             save_policy(policy, out / "policy.pt")
             if verbose:
+                dropped = f", {record.to_diverged} diverged TO solve(s) dropped" if record.to_diverged else ""
                 print(f"[{cfg.algorithm}] iteration {p + 1}/{max_iter}: Q_BC {record.q_bc:.4g}, reg {record.reg:.3g}, "
-                      f"primal {primal:.3g}, dual {dual:.3g}, TO {t_to:.1f}s, policy {t_policy:.1f}s", flush=True)  # fmt: skip
+                      f"primal {primal:.3g}, dual {dual:.3g}, TO {t_to:.1f}s, policy {t_policy:.1f}s{dropped}",
+                      flush=True)  # fmt: skip
     finally:
         torch.set_num_threads(threads_before)
         if own_pool:
