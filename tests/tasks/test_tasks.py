@@ -25,8 +25,8 @@ def _urdf_limits(task):
     return out
 
 
-def test_registry_lists_the_four_tasks():
-    assert set(TASKS) == {"cartpole-swingup", "kuka3-reach", "kuka5-reach", "kuka7-reach"}
+def test_registry_lists_the_tasks():
+    assert set(TASKS) == {"cartpole-swingup", "kuka3-reach", "kuka3-pickplace", "kuka5-reach", "kuka7-reach"}
     table = describe_tasks()
     for name in TASKS:
         assert name in table

@@ -24,7 +24,7 @@ ALL = [(n, m) for n in TASKS for m in (False, True)]
 
 
 def _random_states(task, n, rng):
-    q = task.sample_goals(n, rng) if task.observation_kind == "q_v_goal" else rng.uniform(-3, 3, (n, task.nq))
+    q = task.sample_goals(n, rng) if task.observation_kind != "cartpole" else rng.uniform(-3, 3, (n, task.nq))
     v = rng.uniform(-2.0, 2.0, (n, task.nv))
     lb, ub = task.control_limits
     u = rng.uniform(lb, ub, (n, task.nu))

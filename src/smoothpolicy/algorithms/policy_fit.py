@@ -79,6 +79,9 @@ def observation_torch(task: Task, x: torch.Tensor, goal: torch.Tensor) -> torch.
     if task.observation_kind == "cartpole":
         th = x[:, 1]
         return torch.stack([x[:, 0], torch.cos(th), torch.sin(th), x[:, 2], x[:, 3]], dim=1)
+    if task.observation_kind == "q_v_goal_grasp":
+        flag = x.new_full((x.shape[0], 1), 1.0 if task.holding else 0.0)
+        return torch.cat([x, goal.to(x.dtype), flag], dim=1)
     return torch.cat([x, goal.to(x.dtype)], dim=1)
 
 

@@ -7,6 +7,7 @@ numpy and the standard library only.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 
@@ -86,6 +87,19 @@ def kuka5_reach() -> Task:
     return _kuka("kuka5-reach", (1, 2, 4, 5, 6), 200)
 
 
+def kuka3_pickplace() -> Task:
+    """The planar 3-DOF reach with a grasp state (VERONICA §4 "Learning Multimodal Dynamics"): one more
+    policy input, 1 while a 5 kg object is fixed in the gripper; ``task.with_object(True)`` is that mode."""
+    base = _kuka("kuka3-pickplace", (2, 4, 6), 300)
+    return dataclasses.replace(
+        base,
+        description=base.description.replace("reach a random goal configuration",
+                                             "reach a goal, free or holding a 5 kg object (grasp input)"),
+        observation_kind="q_v_goal_grasp",
+        object_mass=5.0,
+    )  # fmt: skip
+
+
 def kuka7_reach() -> Task:
     """7-DOF iiwa reach: all joints active, horizon 200 (VERONICA Appendix D.2)."""
     return _kuka("kuka7-reach", (1, 2, 3, 4, 5, 6, 7), 200)
@@ -126,6 +140,7 @@ def cartpole_swingup() -> Task:
 TASKS: dict[str, Callable[[], Task]] = {
     "cartpole-swingup": cartpole_swingup,
     "kuka3-reach": kuka3_reach,
+    "kuka3-pickplace": kuka3_pickplace,
     "kuka5-reach": kuka5_reach,
     "kuka7-reach": kuka7_reach,
 }

@@ -29,7 +29,7 @@ import numpy as np
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 
-ObservationKind = Literal["q_v_goal", "cartpole"]
+ObservationKind = Literal["q_v_goal", "cartpole", "q_v_goal_grasp"]
 
 
 @dataclass(frozen=True)
@@ -57,6 +57,10 @@ class Task:
         goal_halfwidth: goals are ``goal_nominal + U(-goal_halfwidth, goal_halfwidth)``.
         observation_kind: ``"q_v_goal"`` (obs = ``[q, v, q_goal]``) or ``"cartpole"``
             (obs = ``[x, cos th, sin th, x_dot, th_dot]``; the goal is always upright).
+            ``"q_v_goal_grasp"``: ``[q, v, q_goal, grasp]`` with ``grasp`` 1 while holding the object.
+        object_mass: mass (kg) of the object a pick-and-place task can hold (0 for none).
+        object_offset: position (m) of the held object's centre in the end-effector frame.
+        holding: whether the object is fixed in the gripper (both engines then carry its mass).
         mass_delta: added to every link mass in kg (``-0.25`` for the model-mismatch variant).
         min_link_mass: floor (kg) of a link mass after ``mass_delta``.
         variant: ``"nominal"`` or ``"mismatch"``.
@@ -81,6 +85,9 @@ class Task:
     goal_nominal: tuple[float, ...]
     goal_halfwidth: tuple[float, ...]
     observation_kind: ObservationKind = "q_v_goal"
+    object_mass: float = 0.0
+    object_offset: tuple[float, float, float] = (0.0, 0.0, 0.05)
+    holding: bool = False
     mass_delta: float = 0.0
     min_link_mass: float = 0.05
     variant: Literal["nominal", "mismatch"] = "nominal"
@@ -102,6 +109,8 @@ class Task:
         for field, (got, want) in checks.items():
             if got != want:
                 raise ValueError(f"task {self.name!r}: {field} has {got} entries; expected {want}.")
+        if self.holding and self.object_mass <= 0:
+            raise ValueError(f"task {self.name!r}: holding needs object_mass > 0 (got {self.object_mass}).")
         if self.T < 1 or self.dt <= 0:
             raise ValueError(f"task {self.name!r}: T must be >= 1 and dt > 0 (got T={self.T}, dt={self.dt}).")
 
@@ -144,7 +153,7 @@ class Task:
         q = tuple(f"q_{j}" for j in self.joint_names)
         v = tuple(f"v_{j}" for j in self.joint_names)
         g = tuple(f"goal_{j}" for j in self.joint_names)
-        return q + v + g
+        return q + v + g + (("grasp",) if self.observation_kind == "q_v_goal_grasp" else ())
 
     @property
     def obs_dim(self) -> int:
@@ -163,8 +172,9 @@ class Task:
 
     @property
     def key(self) -> str:
-        """Identifier written into dataset metadata: the name plus ``+mismatch`` for that variant."""
-        return self.name if self.variant == "nominal" else f"{self.name}+{self.variant}"
+        """Identifier written into dataset metadata: the name plus ``+mismatch`` / ``+holding``."""
+        key = self.name if self.variant == "nominal" else f"{self.name}+{self.variant}"
+        return f"{key}+holding" if self.holding else key
 
     # ------------------------------------------------------------------------------------- variants
     def mismatch_variant(self, mass_delta: float = -0.25, min_link_mass: float = 0.05) -> Task:
@@ -173,13 +183,22 @@ class Task:
             self, mass_delta=float(mass_delta), min_link_mass=float(min_link_mass), variant="mismatch"
         )
 
+    def with_object(self, holding: bool) -> Task:
+        """The same task with the object held (``True``) or not; needs ``object_mass > 0``."""
+        if self.object_mass <= 0:
+            raise ValueError(f"task {self.name!r} has no object to hold (object_mass is 0).")
+        return dataclasses.replace(self, holding=bool(holding))
+
     def robot_description(self) -> str:
-        """URDF text of this task's robot: locked joints fixed at their angle, masses of the variant."""
+        """URDF text of this task's robot: locked joints fixed at their angle, masses of the variant,
+        and the held object (a fixed link on the end-effector) while ``holding``."""
+        payload = (self.ee_frame, self.object_mass, self.object_offset) if self.holding else None
         return rewrite_urdf(
             self.robot_path.read_text(),
             locked=dict(self.locked_joints),
             mass_delta=self.mass_delta,
             min_link_mass=self.min_link_mass,
+            payload=payload,
         )
 
     # ------------------------------------------------------------------------------------- sampling
@@ -228,6 +247,9 @@ class Task:
             th = x[..., 1]
             return np.stack([x[..., 0], np.cos(th), np.sin(th), x[..., 2], x[..., 3]], axis=-1)
         goal = np.broadcast_to(np.asarray(goal, dtype=float), (*x.shape[:-1], self.nq))
+        if self.observation_kind == "q_v_goal_grasp":
+            flag = np.full((*x.shape[:-1], 1), 1.0 if self.holding else 0.0)
+            return np.concatenate([x, goal, flag], axis=-1)
         return np.concatenate([x, goal], axis=-1)
 
     def describe(self) -> dict[str, object]:
@@ -280,7 +302,12 @@ def _fmt(values: np.ndarray) -> str:
 
 
 def rewrite_urdf(
-    text: str, *, locked: dict[str, float], mass_delta: float = 0.0, min_link_mass: float = 0.05
+    text: str,
+    *,
+    locked: dict[str, float],
+    mass_delta: float = 0.0,
+    min_link_mass: float = 0.05,
+    payload: tuple[str, float, tuple[float, float, float]] | None = None,
 ) -> str:
     """Return URDF ``text`` with joints in ``locked`` made fixed at their angle and masses changed.
 
@@ -288,6 +315,8 @@ def rewrite_urdf(
     ``R_origin @ Rot(axis, a)``; a locked prismatic joint shifts its origin by ``R_origin @ axis * a``.
     Every link with an ``<inertial>`` gets ``mass + mass_delta`` floored at ``min_link_mass``; its
     rotational inertia is scaled by the same ratio (same shape, lighter body; centre of mass kept).
+    ``payload = (parent link, mass, xyz)`` adds a link ``object`` of that mass (a 6 cm solid cube's
+    inertia) fixed to the parent at ``xyz``; it is added after the mass change, which it does not take.
 
     Raises:
         ValueError: a locked joint is not in the file.
@@ -334,6 +363,20 @@ def rewrite_urdf(
             if inertia is not None and old > 0:
                 for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
                     inertia.set(k, repr(float(inertia.get(k, "0")) * new / old))
+    if payload is not None:
+        parent, mass, xyz = payload
+        if parent not in {link.get("name") for link in root.iter("link")}:
+            raise ValueError(f"payload parent link {parent!r} is not in the robot description.")
+        i = float(mass) * 0.06**2 / 6.0  # solid cube of side 6 cm
+        link = ET.SubElement(root, "link", name="object")
+        inertial = ET.SubElement(link, "inertial")
+        ET.SubElement(inertial, "origin", xyz="0 0 0", rpy="0 0 0")
+        ET.SubElement(inertial, "mass", value=repr(float(mass)))
+        ET.SubElement(inertial, "inertia", ixx=repr(i), ixy="0", ixz="0", iyy=repr(i), iyz="0", izz=repr(i))
+        joint = ET.SubElement(root, "joint", name="object_joint", type="fixed")
+        ET.SubElement(joint, "origin", xyz=_fmt(np.asarray(xyz, dtype=float)), rpy="0 0 0")
+        ET.SubElement(joint, "parent", link=parent)
+        ET.SubElement(joint, "child", link="object")
     return ET.tostring(root, encoding="unicode")
 
 
