@@ -188,3 +188,17 @@ def test_feedback_augmentation_labels_follow_the_local_feedback_law_and_the_limi
     assert clipped > 0  # the limits were exercised
     deviations = (Xa.reshape(N, 3, T, nx) - X[:, None, :T]).reshape(-1, nx)
     np.testing.assert_allclose(deviations.std(0) / std, 1.0, atol=0.5)
+
+
+def test_pick_and_place_trains_one_policy_on_both_modes_and_reports_each(tmp_path):
+    cfg = preset("kuka3-pickplace", "quick", num_trajectories=4, epochs=2, admm_iterations=2, eval_episodes=3,
+                 workers=0, patience=5)  # fmt: skip
+    result = train(cfg, tmp_path / "pp", progress=False, verbose=False)
+    assert len(result.records) == 2 and result.records[0]["trajectories_used"] == 4
+    modes = result.evaluation["modes"]
+    assert set(modes) == {"free", "holding"}
+    assert len(result.evaluation["task_error"]) == 6  # both modes, same 3 states
+    # The same policy, the same start: the grasp input (and the heavier arm) change the torques (Fig. 7).
+    free, held = np.array(modes["free"]["example_U"]), np.array(modes["holding"]["example_U"])
+    assert free.shape == held.shape == (make_task("kuka3-pickplace").T, 3)
+    assert not np.allclose(free[0], held[0])

@@ -75,11 +75,16 @@ class FitConfig:
 
 
 def observation_torch(task: Task, x: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-    """Differentiable twin of :meth:`Task.observation`: ``x (n, nx), goal (n, nq) -> (n, obs_dim)``."""
+    """Differentiable twin of :meth:`Task.observation`: ``x (n, nx), goal (n, nq) -> (n, obs_dim)``.
+
+    For a grasp task ``goal`` may also be ``(n, nq + 1)`` with the grasp flag as its last column.
+    """
     if task.observation_kind == "cartpole":
         th = x[:, 1]
         return torch.stack([x[:, 0], torch.cos(th), torch.sin(th), x[:, 2], x[:, 3]], dim=1)
     if task.observation_kind == "q_v_goal_grasp":
+        if goal.shape[1] == task.nq + 1:  # the grasp flag travels with the goal (mixed-mode training data)
+            return torch.cat([x, goal.to(x.dtype)], dim=1)
         flag = x.new_full((x.shape[0], 1), 1.0 if task.holding else 0.0)
         return torch.cat([x, goal.to(x.dtype), flag], dim=1)
     return torch.cat([x, goal.to(x.dtype)], dim=1)

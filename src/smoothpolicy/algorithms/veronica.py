@@ -22,6 +22,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any, Literal
 
 import numpy as np
@@ -234,6 +235,8 @@ _PAPER: dict[str, dict[str, Any]] = {
                              lr=1e-3, lr_adv=5e-4, eps=1e-2, adv_steps=1, rho_x=10.0, augment=4),
     "kuka3-reach": dict(num_trajectories=5000, hidden=(64, 64), epochs=300, admm_iterations=15,
                         lr=1e-3, lr_adv=5e-3, eps=5e-3, adv_steps=1, rho_x=10.0),
+    "kuka3-pickplace": dict(num_trajectories=5000, hidden=(64, 64), epochs=300, admm_iterations=15,
+                            lr=1e-3, lr_adv=5e-3, eps=5e-3, adv_steps=1, rho_x=10.0),
     "kuka5-reach": dict(num_trajectories=5000, hidden=(64, 64, 64), epochs=300, admm_iterations=15,
                         lr=1e-3, lr_adv=5e-3, eps=5e-3, adv_steps=1, rho_x=10.0),
     "kuka7-reach": dict(num_trajectories=25000, network="residual_mlp", hidden=(256,), epochs=100,
@@ -245,6 +248,8 @@ _QUICK: dict[str, dict[str, Any]] = {
                              lr=3e-3, lr_adv=5e-4, eps=1e-2, batch_size=256, augment=4),
     "kuka3-reach": dict(num_trajectories=200, hidden=(64, 64), epochs=40, admm_iterations=4,
                         lr=1e-3, lr_adv=5e-3, eps=5e-3, batch_size=256),
+    "kuka3-pickplace": dict(num_trajectories=200, hidden=(64, 64), epochs=40, admm_iterations=4,
+                            lr=1e-3, lr_adv=5e-3, eps=5e-3, batch_size=256),
     "kuka5-reach": dict(num_trajectories=200, hidden=(64, 64, 64), epochs=40, admm_iterations=4,
                         lr=1e-3, lr_adv=5e-3, eps=5e-3, batch_size=256),
     "kuka7-reach": dict(num_trajectories=200, network="residual_mlp", hidden=(256,), epochs=20,
@@ -413,6 +418,54 @@ def feedback_augmentation(
     )
 
 
+def task_modes(task: Task) -> list[Task]:
+    """The dynamics modes one policy must handle: ``[task]``, or ``[free, holding]`` for a task with an
+    object to hold (pick-and-place; VERONICA §4 "Learning Multimodal Dynamics")."""
+    return [task.with_object(False), task.with_object(True)] if task.object_mass > 0 else [task]
+
+
+def policy_goals(task: Task, goals: np.ndarray, mode_of: np.ndarray) -> np.ndarray:
+    """The goal part of the policy input per trajectory: ``goals (N, nq)``, plus the grasp flag
+    (the trajectory's mode) for a grasp task: ``(N, nq + 1)``."""
+    if task.observation_kind != "q_v_goal_grasp":
+        return goals
+    return np.concatenate([goals, mode_of[:, None].astype(float)], axis=1)
+
+
+def _solve_modes(
+    modes: list[Task], mode_of: np.ndarray, x0s: np.ndarray, goals: np.ndarray, *,
+    refs: AdmmRefs | None, warm: tuple[np.ndarray, np.ndarray] | None, **kw: Any,
+) -> Any:  # fmt: skip
+    """``solve_many`` for trajectories of several modes (each row solved with its mode's model); the
+    result has the fields of a :class:`TrajoptResult` in the order of the rows."""
+    if len(modes) == 1:
+        return solve_many(modes[0], x0s, goals, refs=refs, warm_start=warm, **kw)
+    parts = {}
+    for m, mode in enumerate(modes):
+        rows = np.flatnonzero(mode_of == m)
+        if rows.size:
+            sub_refs = (
+                None if refs is None else AdmmRefs(refs.X_ref[rows], refs.U_ref[rows], refs.rho_x, refs.rho_u)
+            )
+            sub_warm = None if warm is None else (warm[0][rows], warm[1][rows])
+            parts[m] = (
+                rows,
+                solve_many(mode, x0s[rows], goals[rows], refs=sub_refs, warm_start=sub_warm, **kw),
+            )
+    first = next(iter(parts.values()))[1]
+    out = {}
+    for name in ("X", "U", "costs", "iterations", "status", "K"):
+        ref = getattr(first, name)
+        if ref is None:
+            out[name] = None
+            continue
+        arr = np.empty((x0s.shape[0], *ref.shape[1:]), dtype=ref.dtype)
+        for rows, res in parts.values():
+            arr[rows] = getattr(res, name)
+        out[name] = arr
+    return SimpleNamespace(**out)
+
+
 def _rms(a: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(a)))) if a.size else 0.0
 
@@ -525,6 +578,9 @@ def train(
     rng = np.random.default_rng(cfg.seed)
     x0s = task.sample_initial_states(cfg.num_trajectories, rng)
     goals = task.sample_goals(cfg.num_trajectories, rng)
+    modes = task_modes(task)
+    mode_of = np.arange(cfg.num_trajectories) % len(modes)  # alternate free / holding for grasp tasks
+    pgoals = policy_goals(task, goals, mode_of)
     lb, ub = task.control_limits
     policy = make_policy(
         cfg.network, task.obs_dim, task.nu, cfg.hidden, activation=cfg.activation, act_low=lb, act_high=ub,
@@ -564,7 +620,7 @@ def train(
             warm = None if state.X_TO is None else (state.X_TO[idx], state.U_TO[idx])
             # The augmentation uses the task's own feedback law: gains of the first, consensus-free pass.
             gains = cfg.augment > 0 and state.K0 is None
-            sol = solve_many(task, x0s[idx], goals[idx], refs=refs, warm_start=warm, pool=pool,
+            sol = _solve_modes(modes, mode_of[idx], x0s[idx], goals[idx], refs=refs, warm=warm, pool=pool,
                              settings=dataclasses.replace(settings, gains=gains),
                              workers=cfg.workers, backend=cfg.backend, address=cfg.address, progress=progress)  # fmt: skip
             status = np.asarray(sol.status)
@@ -589,13 +645,15 @@ def train(
             # 2. policy update (Eq. 4 / 6, Algorithm 2)
             phase(p, "policy")
             t0 = time.perf_counter()
-            Xp, Up, Gp = (t.to(device) for t in to_points(task, state.X_PL[idx], state.U_PL[idx], goals[idx]))
+            Xp, Up, Gp = (
+                t.to(device) for t in to_points(task, state.X_PL[idx], state.U_PL[idx], pgoals[idx])
+            )
             Xf, Uf, Gf = Xp, Up, Gp
             if cfg.augment > 0:  # feedback-law copies around the points (see VeronicaConfig.augment)
                 std = np.array([cfg.augment_std_q] * task.nq + [cfg.augment_std_v] * task.nv)
                 Xa, Ua = feedback_augmentation(state.X_PL[idx], state.U_PL[idx], state.K0[idx],
                                                cfg.augment, std, np.random.default_rng([cfg.seed, p]), lb, ub)  # fmt: skip
-                Ga = np.repeat(goals[idx], cfg.augment * task.T, axis=0)
+                Ga = np.repeat(pgoals[idx], cfg.augment * task.T, axis=0)
                 Xf = torch.cat([Xp, torch.as_tensor(Xa.reshape(-1, task.nx), dtype=Xp.dtype, device=device)])
                 Uf = torch.cat([Up, torch.as_tensor(Ua.reshape(-1, task.nu), dtype=Up.dtype, device=device)])
                 Gf = torch.cat([Gp, torch.as_tensor(Ga, dtype=Gp.dtype, device=device)])
@@ -617,7 +675,7 @@ def train(
             dual = 0.0
             if admm:
                 X_new, U_new, pl_before, pl_after = pl_update(
-                    task, policy, state.X_TO[idx], state.U_TO[idx], state.lam_X[idx], state.lam_U[idx], goals[idx],
+                    task, policy, state.X_TO[idx], state.U_TO[idx], state.lam_X[idx], state.lam_U[idx], pgoals[idx],
                     rho_x=cfg.rho_x, rho_u=cfg.rho_u, num_trajectories=cfg.num_trajectories, steps=cfg.pl_steps,
                     lr=cfg.pl_lr, device=device,
                 )  # fmt: skip
@@ -678,7 +736,11 @@ def train(
 
 
 def evaluate_on_model(task: Task, policy: ControlPolicy, episodes: int, *, seed: int) -> dict[str, Any]:
-    """Closed-loop task error of ``policy`` on the TO (Pinocchio) model from held-out initial states and goals."""
+    """Closed-loop task error of ``policy`` on the TO (Pinocchio) model from held-out initial states and goals.
+
+    A grasp task is evaluated in each mode from the same states and goals; ``modes`` then holds each
+    mode's summary and one roll-out's torques (VERONICA Fig. 7), and the top-level numbers pool both.
+    """
     rng = np.random.default_rng(seed)
     x0s = task.sample_initial_states(episodes, rng)
     goals = task.sample_goals(episodes, rng)
@@ -687,17 +749,29 @@ def evaluate_on_model(task: Task, policy: ControlPolicy, episodes: int, *, seed:
         with torch.no_grad():
             return policy(torch.as_tensor(obs, dtype=torch.float32)).double().numpy()
 
-    result = rollout_controller(task, x0s, goals, controller)
-    err = result["task_error"]
-    finite = err[np.isfinite(err)]
-    return {
-        "episodes": int(episodes),
-        "seed": int(seed),
-        "task_error": [None if not np.isfinite(e) else float(e) for e in err],
-        "median_task_error": float(np.median(finite)) if finite.size else float("nan"),
-        "mean_task_error": float(np.mean(finite)) if finite.size else float("nan"),
-        "diverged": int(np.sum(~np.isfinite(err))),
-    }
+    def summary(err: np.ndarray) -> dict[str, Any]:
+        finite = err[np.isfinite(err)]
+        return {
+            "task_error": [None if not np.isfinite(e) else float(e) for e in err],
+            "median_task_error": float(np.median(finite)) if finite.size else float("nan"),
+            "mean_task_error": float(np.mean(finite)) if finite.size else float("nan"),
+            "std_task_error": float(np.std(finite)) if finite.size else float("nan"),
+            "diverged": int(np.sum(~np.isfinite(err))),
+        }
+
+    modes = task_modes(task)
+    results = [rollout_controller(mode, x0s, goals, controller) for mode in modes]
+    out = {"episodes": int(episodes), "seed": int(seed),
+           **summary(np.concatenate([r["task_error"] for r in results]))}  # fmt: skip
+    if len(modes) > 1:
+        out["modes"] = {
+            ("holding" if mode.holding else "free"): {
+                **summary(r["task_error"]),
+                "example_U": r["U"][0].tolist(),
+            }
+            for mode, r in zip(modes, results)
+        }
+    return out
 
 
 __all__ = [
@@ -708,6 +782,8 @@ __all__ = [
     "VeronicaConfig",
     "evaluate_on_model",
     "pl_update",
+    "policy_goals",
     "preset",
+    "task_modes",
     "train",
 ]
