@@ -380,6 +380,15 @@ def _cmd_train_veronica(args: argparse.Namespace) -> int:
     if result.evaluation:
         print(f"median task error on the TO model over {result.evaluation['episodes']} held-out states: "
               f"{result.evaluation['median_task_error']:.4g} m")  # fmt: skip
+    for mode, summary in result.evaluation.get("modes", {}).items():
+        print(f"  {mode}: median task error {summary['median_task_error']:.4g} m, "
+              f"mean {summary['mean_task_error']:.4g} ± {summary['std_task_error']:.3g} m")  # fmt: skip
+    if result.evaluation.get("modes"):
+        from smoothpolicy.reporting import plot_grasp_torques
+
+        print(
+            f"torques with and without the object: {plot_grasp_torques(result.out_dir, result.out_dir / 'fig-grasp-torques.png')}"
+        )
     print(f"policy:  {result.out_dir / 'policy.pt'}")
     print(
         f"metrics: {result.out_dir / 'metrics.jsonl'}  (TensorBoard: tensorboard --logdir {result.out_dir / 'tb'})"

@@ -202,3 +202,16 @@ def test_pick_and_place_trains_one_policy_on_both_modes_and_reports_each(tmp_pat
     free, held = np.array(modes["free"]["example_U"]), np.array(modes["holding"]["example_U"])
     assert free.shape == held.shape == (make_task("kuka3-pickplace").T, 3)
     assert not np.allclose(free[0], held[0])
+
+
+def test_grasp_torque_figure_is_written_for_a_pick_and_place_run_only(tmp_path):
+    from smoothpolicy.reporting import plot_grasp_torques
+
+    cfg = preset("kuka3-pickplace", "quick", num_trajectories=2, epochs=1, admm_iterations=1, eval_episodes=1,
+                 workers=0, algorithm="bc")  # fmt: skip
+    train(cfg, tmp_path / "pp", progress=False, verbose=False)
+    png = plot_grasp_torques(tmp_path / "pp", tmp_path / "fig7.png")
+    assert png.stat().st_size > 10_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    train(tiny(algorithm="bc", eval_episodes=1), tmp_path / "cp", progress=False, verbose=False)
+    with pytest.raises(UsageError, match="has no free/holding modes"):
+        plot_grasp_torques(tmp_path / "cp", tmp_path / "no.png")

@@ -1,0 +1,57 @@
+"""Pick-and-place figure (VERONICA Fig. 7): the policy's torques for the same start with and without the object.
+
+Reads ``eval-model.json`` of a ``kuka3-pickplace`` run (written by ``smoothpolicy train veronica``), whose
+``modes`` hold one closed-loop roll-out's torques per mode from the same initial state and goal.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from smoothpolicy.runio import UsageError
+
+
+def plot_grasp_torques(run_dir: str | Path, out: str | Path, dt: float = 0.01) -> Path:
+    """Write a PNG with one panel per joint: torque over time, free (grey) and holding the object (red).
+
+    Raises:
+        UsageError: the run has no ``eval-model.json`` with both modes.
+    """
+    run_dir, out = Path(run_dir), Path(out)
+    path = run_dir / "eval-model.json"
+    if not path.is_file():
+        raise UsageError(
+            f"run folder {str(run_dir)!r} has no eval-model.json; train it with eval_episodes > 0."
+        )
+    modes = json.loads(path.read_text()).get("modes")
+    if not modes or not {"free", "holding"} <= set(modes):
+        raise UsageError(f"{str(path)!r} has no free/holding modes; only a pick-and-place run has them.")
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    free, held = np.asarray(modes["free"]["example_U"]), np.asarray(modes["holding"]["example_U"])
+    t = np.arange(free.shape[0]) * dt
+    fig, axes = plt.subplots(free.shape[1], 1, figsize=(7, 2.2 * free.shape[1]), sharex=True)
+    axes = np.atleast_1d(axes)
+    for j, ax in enumerate(axes):
+        ax.plot(t, free[:, j], color="0.4", label="free (grasp = 0)")
+        ax.plot(t, held[:, j], color="tab:red", label="holding the object (grasp = 1)")
+        ax.set_ylabel(f"joint {j + 1} torque (N·m)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="best", fontsize=8)
+    axes[0].set_title(
+        "Same policy, same start and goal: torques with and without the object (VERONICA Fig. 7)"
+    )
+    axes[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(out)
+    return out
