@@ -35,18 +35,24 @@ def plot_grasp_torques(run_dir: str | Path, out: str | Path, dt: float = 0.01) -
     import matplotlib.pyplot as plt
 
     free, held = np.asarray(modes["free"]["example_U"]), np.asarray(modes["holding"]["example_U"])
+    names = [f"joint {j + 1}" for j in range(free.shape[1])]
+    cfg_path = run_dir / "config.json"
+    if cfg_path.is_file():
+        from smoothpolicy.tasks import TASKS, make_task
+
+        task_name = json.loads(cfg_path.read_text()).get("task")
+        if task_name in TASKS:
+            names = [n.replace("_", " ") for n in make_task(task_name).joint_names]
     t = np.arange(free.shape[0]) * dt
     fig, axes = plt.subplots(free.shape[1], 1, figsize=(7, 2.2 * free.shape[1]), sharex=True)
     axes = np.atleast_1d(axes)
     for j, ax in enumerate(axes):
         ax.plot(t, free[:, j], color="0.4", label="free (grasp = 0)")
         ax.plot(t, held[:, j], color="tab:red", label="holding the object (grasp = 1)")
-        ax.set_ylabel(f"joint {j + 1} torque (N·m)")
+        ax.set_ylabel(f"{names[j]} torque (N·m)")
         ax.grid(alpha=0.3)
     axes[0].legend(loc="best", fontsize=8)
-    axes[0].set_title(
-        "Same policy, same start and goal: torques with and without the object (VERONICA Fig. 7)"
-    )
+    axes[0].set_title("One policy, same start and goal, with and without the object", fontsize=10)
     axes[-1].set_xlabel("time (s)")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
