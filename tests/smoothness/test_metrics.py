@@ -95,3 +95,15 @@ def test_metrics_reject_bad_input():
         fft_smoothness(np.array([[0.0], [np.inf]]))
     with pytest.raises(ValueError, match=r"states must have shape \(batch, dim\)"):
         jacobian_spectral_norm(lambda s: s, torch.zeros(3))
+
+
+def test_jeffreys_keeps_tiny_differences_in_float32():
+    # An ε = 0.01 ball moves a mean by ~1e-4; the naive closed form cancels to exactly 0 in float32.
+    mp = torch.tensor([[0.1, -0.2]], dtype=torch.float32)
+    mq = mp + torch.tensor([[1e-4, -2e-4]], dtype=torch.float32)
+    d2 = float(((mq.double() - mp.double()) ** 2).sum())
+    assert float(jeffreys(mp, mq, sigma=1.0)) == pytest.approx(d2 / 2, rel=1e-3)
+    std = torch.tensor([0.7, 1.3])
+    assert float(jeffreys((mp, std), (mq, std))) == pytest.approx(
+        float((((mq.double() - mp.double()) / std.double()) ** 2).sum()) / 2, rel=1e-3
+    )

@@ -37,14 +37,17 @@ def jeffreys(p: Output, q: Output, sigma: float = 1.0) -> torch.Tensor:
 
     ``p`` and ``q`` are means ``(batch, k)`` (standard deviation ``sigma`` for both) or ``(mean, std)``
     pairs with ``std`` broadcastable to the mean. Per dimension,
-    ``(σp² + Δ²) / (4σq²) + (σq² + Δ²) / (4σp²) − ½``, summed over dimensions; for equal σ it is
-    ``Δ² / (2σ²)``.
+    ``(σp² + Δ²) / (4σq²) + (σq² + Δ²) / (4σp²) − ½ = ((σp² − σq²)² + Δ² (σp² + σq²)) / (4σp²σq²)``
+    (the second form is evaluated: it does not cancel in float32), summed over dimensions; for equal σ
+    it is ``Δ² / (2σ²)``.
     """
     mp, sp = _mean_std(p, sigma)
     mq, sq = _mean_std(q, sigma)
     d2 = (mp - mq).pow(2)
     vp, vq = sp.pow(2).expand_as(mp), sq.pow(2).expand_as(mq)
-    per_dim = (vp + d2) / (4 * vq) + (vq + d2) / (4 * vp) - 0.5
+    # Algebraically (vp + d2)/(4vq) + (vq + d2)/(4vp) − ½, rearranged so that nothing cancels: in float32
+    # the naive form is exactly 0 for the tiny mean differences an ε = 0.01 ball produces.
+    per_dim = ((vp - vq).pow(2) + d2 * (vp + vq)) / (4 * vp * vq)
     return _flat(per_dim).sum(-1)
 
 
