@@ -545,26 +545,9 @@ def solve_many(
         )
     if backend != "local":
         raise ValueError(f"backend {backend!r} is not known; accepted: 'local', 'ray'.")
+    kw = dict(refs=refs, warm_start=warm_start, settings=settings, progress=progress, chunk_size=chunk_size)
     if pool is not None:
-        return pool.solve(
-            task,
-            x0s,
-            goals,
-            refs=refs,
-            warm_start=warm_start,
-            settings=settings,
-            progress=progress,
-            chunk_size=chunk_size,
-        )
+        return pool.solve(task, x0s, goals, **kw)
     n = int(os.cpu_count() or 1) if workers is None else int(workers)
     with TrajoptPool(min(n, max(1, len(np.asarray(x0s))))) as tmp:  # no more processes than problems
-        return tmp.solve(
-            task,
-            x0s,
-            goals,
-            refs=refs,
-            warm_start=warm_start,
-            settings=settings,
-            progress=progress,
-            chunk_size=chunk_size,
-        )
+        return tmp.solve(task, x0s, goals, **kw)
