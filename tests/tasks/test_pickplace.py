@@ -56,3 +56,19 @@ def test_trajectory_optimization_reaches_the_goal_in_both_modes(holding):
 def test_only_a_task_with_an_object_can_hold_it():
     with pytest.raises(ValueError, match="has no object to hold"):
         make_task("kuka3-reach").with_object(True)
+
+
+def test_gymnasium_env_simulates_and_observes_the_chosen_mode():
+    import gymnasium as gym
+
+    import smoothpolicy.sim  # noqa: F401 - registers the environments
+
+    free = gym.make("smoothpolicy/Kuka3Pickplace-v0")
+    held = gym.make("smoothpolicy/Kuka3Pickplace-v0", holding=True)
+    o_free, _ = free.reset(seed=0)
+    o_held, _ = held.reset(seed=0)
+    assert o_free[-1] == 0.0 and o_held[-1] == 1.0
+    np.testing.assert_array_equal(o_free[:-1], o_held[:-1])
+    assert sum(held.unwrapped.model.body_mass) - sum(free.unwrapped.model.body_mass) == pytest.approx(5.0)
+    with pytest.raises(ValueError, match="has no object to hold"):
+        gym.make("smoothpolicy/Kuka3Reach-v0", holding=True)

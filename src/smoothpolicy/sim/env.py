@@ -56,11 +56,17 @@ class TaskEnv(gym.Env):
     metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
 
     def __init__(
-        self, task: str | Task = "kuka3-reach", disturbance: str | Disturbance = "none", render_mode=None
+        self,
+        task: str | Task = "kuka3-reach",
+        disturbance: str | Disturbance = "none",
+        render_mode=None,
+        holding: bool | None = None,
     ):
         if render_mode is not None:
             raise ValueError(f"render_mode {render_mode!r} is not supported; use None.")
         self.task: Task = make_task(task) if isinstance(task, str) else task
+        if holding is not None:  # pick-and-place: simulate (and observe) the chosen grasp mode
+            self.task = self.task.with_object(bool(holding))
         self.disturbance = parse_disturbance(disturbance)
         self.model = build_model(self.disturbance.sim_task(self.task))
         self.data = mujoco.MjData(self.model)
