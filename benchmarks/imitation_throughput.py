@@ -64,34 +64,9 @@ def _ours(cfg, out: Path) -> float:
 
 
 def _sb3(tc, steps: int) -> float:
-    from sb3_contrib import TRPO
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import VecNormalize
+    from smoothpolicy.algorithms.trpo import sb3_reference
 
-    env = VecNormalize(make_vec_env(tc.env_id, n_envs=tc.num_envs, seed=tc.seed), norm_reward=False)
-    model = TRPO(
-        "MlpPolicy",
-        env,
-        learning_rate=tc.value_lr,
-        n_steps=tc.batch_size // tc.num_envs,
-        batch_size=tc.value_minibatch,
-        gamma=tc.gamma,
-        gae_lambda=tc.gae_lambda,
-        cg_max_steps=tc.cg_iters,
-        cg_damping=tc.damping,
-        line_search_shrinking_factor=tc.line_search_shrink,
-        line_search_max_iter=tc.line_search_steps,
-        n_critic_updates=tc.value_epochs,
-        target_kl=tc.max_kl,
-        policy_kwargs=dict(
-            net_arch=dict(pi=list(tc.policy_hidden), vf=list(tc.value_hidden)),
-            activation_fn=torch.nn.Tanh,
-            log_std_init=tc.log_std_init,
-            ortho_init=False,
-        ),
-        seed=tc.seed,
-        device="cpu",
-    )
+    model, _ = sb3_reference(tc)
     t0 = time.perf_counter()
     model.learn(total_timesteps=steps)
     return model.num_timesteps / (time.perf_counter() - t0)

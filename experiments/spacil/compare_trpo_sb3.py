@@ -39,11 +39,7 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
 
-    from sb3_contrib import TRPO
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    from smoothpolicy.algorithms.trpo import train, trpo_preset
+    from smoothpolicy.algorithms.trpo import sb3_reference, train, trpo_preset
     from smoothpolicy.policies import load_policy_file
 
     out = Path(args.out)
@@ -65,30 +61,7 @@ def main() -> None:
         ours = load_policy_file(run / "policy-last.pt")
         r_ours = evaluate(lambda o, p=ours: p(o), args.env, args.eval_episodes)
 
-        env = VecNormalize(make_vec_env(args.env, n_envs=tc.num_envs, seed=seed), norm_reward=False)
-        model = TRPO(
-            "MlpPolicy",
-            env,
-            learning_rate=tc.value_lr,
-            n_steps=tc.batch_size // tc.num_envs,
-            batch_size=tc.value_minibatch,
-            gamma=tc.gamma,
-            gae_lambda=tc.gae_lambda,
-            cg_max_steps=tc.cg_iters,
-            cg_damping=tc.damping,
-            line_search_shrinking_factor=tc.line_search_shrink,
-            line_search_max_iter=tc.line_search_steps,
-            n_critic_updates=tc.value_epochs,
-            target_kl=tc.max_kl,
-            policy_kwargs=dict(
-                net_arch=dict(pi=list(tc.policy_hidden), vf=list(tc.value_hidden)),
-                activation_fn=torch.nn.Tanh,
-                log_std_init=tc.log_std_init,
-                ortho_init=False,
-            ),
-            seed=seed,
-            device="cpu",
-        )
+        model, env = sb3_reference(tc, seed=seed)
         t0 = time.perf_counter()
         model.learn(total_timesteps=tc.iterations * tc.batch_size)
         t_sb3 = time.perf_counter() - t0

@@ -271,3 +271,21 @@ def test_bad_env_id_is_a_clear_usage_error():
     with pytest.raises(UsageError, match="'Hoper-v5' is not a registered Gymnasium environment; use one of"):
         make_env("Hoper-v5")
     assert check_env_id("Hopper-v5") == "Hopper-v5"
+
+
+def test_sb3_reference_carries_our_hyperparameters():
+    from smoothpolicy.algorithms.trpo import sb3_reference, trpo_preset
+
+    cfg = trpo_preset("quick", "InvertedPendulum-v5", seed=3)
+    model, env = sb3_reference(cfg)
+    try:
+        assert env.num_envs == cfg.num_envs and model.n_steps * cfg.num_envs == cfg.batch_size
+        assert (model.gamma, model.gae_lambda, model.target_kl) == (cfg.gamma, cfg.gae_lambda, cfg.max_kl)
+        assert (model.cg_max_steps, model.cg_damping) == (cfg.cg_iters, cfg.damping)
+        assert (model.line_search_shrinking_factor, model.line_search_max_iter) == (
+            cfg.line_search_shrink, cfg.line_search_steps)  # fmt: skip
+        assert (model.n_critic_updates, model.batch_size) == (cfg.value_epochs, cfg.value_minibatch)
+        widths = [m.out_features for m in model.policy.mlp_extractor.policy_net if hasattr(m, "out_features")]
+        assert widths == list(cfg.policy_hidden)
+    finally:
+        env.close()

@@ -199,6 +199,46 @@ def _parse_field(key: str, text: str, hint: Any) -> Any:
 # --------------------------------------------------------------------------------------------------
 
 
+def sb3_reference(cfg: TRPOConfig, seed: int | None = None) -> tuple[Any, Any]:
+    """sb3-contrib's TRPO with the hyperparameters of ``cfg`` (the reference our TRPO is compared with):
+    same batch over the same number of environment copies, GAE, CG, line search, critic updates, KL bound,
+    tanh networks and initial log-std, observation normalization (``VecNormalize``, rewards untouched).
+
+    Returns:
+        ``(model, vec_env)``; train with ``model.learn(total_timesteps=...)``.
+    """
+    from sb3_contrib import TRPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    seed = cfg.seed if seed is None else seed
+    env = VecNormalize(make_vec_env(cfg.env_id, n_envs=cfg.num_envs, seed=seed), norm_reward=False)
+    model = TRPO(
+        "MlpPolicy",
+        env,
+        learning_rate=cfg.value_lr,
+        n_steps=cfg.batch_size // cfg.num_envs,
+        batch_size=cfg.value_minibatch,
+        gamma=cfg.gamma,
+        gae_lambda=cfg.gae_lambda,
+        cg_max_steps=cfg.cg_iters,
+        cg_damping=cfg.damping,
+        line_search_shrinking_factor=cfg.line_search_shrink,
+        line_search_max_iter=cfg.line_search_steps,
+        n_critic_updates=cfg.value_epochs,
+        target_kl=cfg.max_kl,
+        policy_kwargs=dict(
+            net_arch=dict(pi=list(cfg.policy_hidden), vf=list(cfg.value_hidden)),
+            activation_fn=torch.nn.Tanh,
+            log_std_init=cfg.log_std_init,
+            ortho_init=False,
+        ),
+        seed=seed,
+        device="cpu",
+    )
+    return model, env
+
+
 def paper_init_(mlp: MLP, generator: torch.Generator) -> MLP:
     """SPaCIL B.1.1: every weight and bias ~ U(-k, k) with k = 1/sqrt(fan_in); the last layer has
     zero bias and its weights multiplied by 0.1. In place; returns ``mlp``."""
