@@ -486,6 +486,13 @@ def _add_eval_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--workers", type=int, default=None, help="TO worker processes for the baseline (0: in process)"
     )
+    p.add_argument(
+        "--mode",
+        default=None,
+        choices=["free", "holding", "both"],
+        help="grasp mode of a pick-and-place task (default: both for a task with an object, else free); "
+        "holding writes eval-holding-<disturbance>.json",
+    )
     p.add_argument("--no-progress", action="store_true", help="hide progress bars")
 
 
@@ -510,9 +517,6 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
 
 
 def _eval_setup(args: argparse.Namespace, runs: Sequence[str], labels: Sequence[str]):
-    from pathlib import Path
-
-    from smoothpolicy.algorithms.baselines import load_or_compute_baseline
     from smoothpolicy.evaluation import load_run
     from smoothpolicy.sim.disturbances import parse_disturbance
 
@@ -527,12 +531,38 @@ def _eval_setup(args: argparse.Namespace, runs: Sequence[str], labels: Sequence[
         raise UsageError(
             f"the runs were trained on different tasks ({', '.join(tasks)}); compare runs of one task."
         )
-    cache = Path(args.cache) if args.cache else infos[0].path.resolve().parent / ".to-baseline"
+    return infos, disturbances
+
+
+def _eval_modes(args: argparse.Namespace, task) -> list[str]:
+    """The grasp modes to evaluate: ``--mode`` (default: both for a task with an object, else free)."""
+    from smoothpolicy.evaluation import MODES, mode_task
+
+    if args.mode is None:
+        return list(MODES) if task.object_mass > 0 else ["free"]
+    modes = list(MODES) if args.mode == "both" else [args.mode]
+    for m in modes:
+        mode_task(task, m)  # one-sentence error for 'holding' on a task without an object
+    return modes
+
+
+def _mode_baseline(args: argparse.Namespace, info, mode: str):
+    from pathlib import Path
+
+    from smoothpolicy.algorithms.baselines import load_or_compute_baseline
+    from smoothpolicy.evaluation import mode_task
+
+    cache = Path(args.cache) if args.cache else info.path.resolve().parent / ".to-baseline"
     baseline, path, computed = load_or_compute_baseline(
-        infos[0].task, args.episodes, args.seed, cache, workers=args.workers, progress=not args.no_progress
+        mode_task(info.task, mode),
+        args.episodes,
+        args.seed,
+        cache,
+        workers=args.workers,
+        progress=not args.no_progress,
     )
-    print(f"TO baseline {'computed and cached' if computed else 'reused'}: {path}", flush=True)
-    return infos, disturbances, baseline, path
+    print(f"TO baseline ({mode}) {'computed and cached' if computed else 'reused'}: {path}", flush=True)
+    return baseline, path
 
 
 def _print_eval(name: str, label: str, rec: dict, path) -> None:
@@ -549,10 +579,12 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from smoothpolicy.evaluation import evaluate_run
 
     labels = [s for s in args.disturbance.split(",") if s.strip()] or ["none"]
-    infos, disturbances, baseline, _ = _eval_setup(args, [args.run], labels)
-    for d in disturbances:
-        path, rec = evaluate_run(infos[0].path, d, baseline, seed=args.seed)
-        _print_eval(infos[0].name, d.label, rec, path)
+    infos, disturbances = _eval_setup(args, [args.run], labels)
+    for mode in _eval_modes(args, infos[0].task):
+        baseline, _ = _mode_baseline(args, infos[0], mode)
+        for d in disturbances:
+            path, rec = evaluate_run(infos[0].path, d, baseline, seed=args.seed, mode=mode)
+            _print_eval(infos[0].name, d.label if mode == "free" else f"{mode}, {d.label}", rec, path)
     return 0
 
 
@@ -594,20 +626,35 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     labels = ["none", f"sensor:{args.zeta:g}", f"transition:{args.zeta:g}", f"mass:{args.mass:g}"]
     labels += [a.strip() for a in args.also.split(",") if a.strip() and a.strip() not in labels]
     out = ensure_writable_dir(args.out)
-    infos, disturbances, baseline, bpath = _eval_setup(args, args.runs, labels)
+    infos, disturbances = _eval_setup(args, args.runs, labels)
     names = [i.name for i in infos]
     if len(set(names)) != len(names):
         raise UsageError(
             f"run folders must have distinct names (they label the report's columns), got {names}."
         )
-    for info in infos:
-        for d in disturbances:
-            path, rec = evaluate_run(info.path, d, baseline, seed=args.seed, reuse=True)
-            _print_eval(info.name, d.label, rec, path)
-    report = write_report(
-        [i.path for i in infos], out, [d.label for d in disturbances], bpath, title=args.title
-    )
-    print(f"report: {report}")
+    modes = _eval_modes(args, infos[0].task)
+    for mode in modes:
+        baseline, bpath = _mode_baseline(args, infos[0], mode)
+        for info in infos:
+            for d in disturbances:
+                path, rec = evaluate_run(info.path, d, baseline, seed=args.seed, reuse=True, mode=mode)
+                _print_eval(info.name, d.label if mode == "free" else f"{mode}, {d.label}", rec, path)
+        title = args.title or "Comparison report"
+        report = write_report(
+            [i.path for i in infos],
+            out if len(modes) == 1 else out / mode,
+            [d.label for d in disturbances],
+            bpath,
+            title=title if modes == ["free"] else f"{title} ({mode})",
+            mode=mode,
+        )
+        print(f"report ({mode}): {report}")
+    if len(modes) > 1:
+        from smoothpolicy.reporting import write_mode_summary
+
+        print(
+            f"per-mode summary: {write_mode_summary([i.path for i in infos], out, [d.label for d in disturbances], modes)}"
+        )
     return 0
 
 

@@ -6,6 +6,7 @@ trajectory-optimization baseline arrives as a :class:`TOBaseline` (computed by
 
 from smoothpolicy.evaluation.protocol import (
     DEFAULT_DISTURBANCES,
+    MODES,
     RunInfo,
     SmoothnessSettings,
     TOBaseline,
@@ -16,6 +17,7 @@ from smoothpolicy.evaluation.protocol import (
     evaluation_is_current,
     evaluation_problems,
     load_run,
+    mode_task,
     numpy_controller,
     read_evaluation,
     smoothness_summary,
@@ -30,6 +32,7 @@ from smoothpolicy.evaluation.stats import (
 
 __all__ = [
     "DEFAULT_DISTURBANCES",
+    "MODES",
     "RunInfo",
     "SmoothnessSettings",
     "TOBaseline",
@@ -43,6 +46,7 @@ __all__ = [
     "evaluation_is_current",
     "evaluation_problems",
     "load_run",
+    "mode_task",
     "numpy_controller",
     "read_evaluation",
     "smoothness_summary",

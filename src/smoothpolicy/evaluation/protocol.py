@@ -7,7 +7,9 @@ is the trajectory optimizer's own solution of the same N problems, replayed open
 undisturbed (:class:`TOBaseline`); this package only receives those arrays: it never imports
 ``trajopt`` (``smoothpolicy.algorithms.baselines`` computes and caches them).
 
-``RUN/eval-<slug>.json`` (``slug``: ``none``, ``sensor_0.01``, ``transition_0.01``, ``mass_-0.25``) holds:
+``RUN/eval-<slug>.json`` (``slug``: ``none``, ``sensor_0.01``, ``transition_0.01``, ``mass_-0.25``) holds
+(for a task with an object, ``mode="holding"`` evaluates the grasp mode, object fixed in the gripper, on the
+same initial states and goals and writes ``RUN/eval-holding-<slug>.json``):
 
 * ``episodes``: per-episode lists ``cost`` (summed step costs incl. terminal; ``null`` if diverged),
   ``task_error`` (m; ``null`` if diverged), ``stable`` (cost <= 2 × the baseline's max cost), ``diverged``;
@@ -47,6 +49,24 @@ from smoothpolicy.tasks import TASKS, Task, make_task
 EVAL_FORMAT = 1
 BASELINE_FORMAT = 1
 DEFAULT_DISTURBANCES = ("none", "sensor:0.01", "transition:0.01", "mass:-0.25")
+MODES = ("free", "holding")
+
+
+def mode_task(task: Task, mode: str) -> Task:
+    """The task in a grasp mode: ``"free"`` (as registered) or ``"holding"`` (the object fixed in the gripper).
+
+    Raises:
+        UsageError: ``mode`` is not a mode, or ``"holding"`` for a task without an object.
+    """
+    if mode not in MODES:
+        raise UsageError(f"mode {mode!r} is not a grasp mode; accepted: {', '.join(MODES)}.")
+    if mode == "free":
+        return task.with_object(False) if task.object_mass > 0 else task
+    if task.object_mass <= 0:
+        raise UsageError(
+            f"mode 'holding' needs a task with an object (e.g. kuka3-pickplace); {task.name!r} has none."
+        )
+    return task.with_object(True)
 
 
 @dataclass(frozen=True)
@@ -247,9 +267,10 @@ def load_run(run_dir: str | Path) -> RunInfo:
     return RunInfo(path=path, name=path.name, task=task, config=config, policy=policy, policy_sha256=digest)
 
 
-def eval_path(run_dir: str | Path, disturbance: str | Disturbance) -> Path:
-    """``RUN/eval-<slug>.json`` of a disturbance."""
-    return Path(run_dir) / f"eval-{parse_disturbance(disturbance).slug}.json"
+def eval_path(run_dir: str | Path, disturbance: str | Disturbance, mode: str = "free") -> Path:
+    """``RUN/eval-<slug>.json`` of a disturbance (``RUN/eval-holding-<slug>.json`` in the holding mode)."""
+    prefix = "" if mode == "free" else f"{mode}-"
+    return Path(run_dir) / f"eval-{prefix}{parse_disturbance(disturbance).slug}.json"
 
 
 # ------------------------------------------------------------------------------------------ evaluation
@@ -385,7 +406,7 @@ def read_evaluation(path: str | Path) -> dict[str, Any]:
 
 
 def evaluation_is_current(
-    data: dict[str, Any], run: RunInfo, d: Disturbance, episodes: int, seed: int
+    data: dict[str, Any], run: RunInfo, d: Disturbance, episodes: int, seed: int, mode: str = "free"
 ) -> bool:
     """Whether an existing evaluation measured this policy with these settings (then compare reuses it)."""
     return (
@@ -393,7 +414,7 @@ def evaluation_is_current(
         and data.get("disturbance") == d.label
         and data.get("num_episodes") == int(episodes)
         and data.get("seed") == int(seed)
-        and data.get("task") == run.task.key
+        and data.get("task") == mode_task(run.task, mode).key
     )
 
 
@@ -405,34 +426,40 @@ def evaluate_run(
     seed: int,
     reuse: bool = False,
     smoothness: SmoothnessSettings | None = None,
+    mode: str = "free",
 ) -> tuple[Path, dict[str, Any]]:
     """Evaluate a run folder's policy and write ``RUN/eval-<slug>.json`` atomically.
 
     Args:
         reuse: keep an existing file that measured the same policy with the same settings.
+        mode: grasp mode of a task with an object (``"free"`` or ``"holding"``; see :func:`mode_task`);
+            the baseline must be the one of that mode.
 
     Returns:
         ``(path, record)``.
     """
     run = load_run(run_dir)
     d = parse_disturbance(disturbance)
-    if baseline.task != run.task.key:
+    task = mode_task(run.task, mode)
+    if baseline.task != task.key:
         raise UsageError(
-            f"the TO baseline is for task {baseline.task!r} but {str(run.path)!r} is a {run.task.key!r} run."
+            f"the TO baseline is for task {baseline.task!r} but {str(run.path)!r} in mode {mode!r} is a "
+            f"{task.key!r} evaluation."
         )
-    path = eval_path(run.path, d)
+    path = eval_path(run.path, d, mode)
     if reuse and path.is_file():
         try:
             old = read_evaluation(path)
         except UsageError:
             old = None
-        if old is not None and evaluation_is_current(old, run, d, baseline.episodes, seed):
+        if old is not None and evaluation_is_current(old, run, d, baseline.episodes, seed, mode):
             return path, old
-    record, _ = evaluate_policy(run.task, run.policy, d, baseline, seed=seed, smoothness=smoothness)
+    record, _ = evaluate_policy(task, run.policy, d, baseline, seed=seed, smoothness=smoothness)
     record = {
         "run": str(run.path),
         "name": run.name,
         "method": run.method,
+        "mode": mode,
         "policy_sha256": run.policy_sha256,
         **record,
     }
@@ -442,6 +469,7 @@ def evaluate_run(
 
 __all__ = [
     "DEFAULT_DISTURBANCES",
+    "MODES",
     "RunInfo",
     "SmoothnessSettings",
     "TOBaseline",
@@ -452,6 +480,7 @@ __all__ = [
     "evaluation_is_current",
     "evaluation_problems",
     "load_run",
+    "mode_task",
     "numpy_controller",
     "read_evaluation",
     "smoothness_summary",

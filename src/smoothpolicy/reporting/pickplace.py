@@ -29,26 +29,36 @@ def plot_grasp_torques(run_dir: str | Path, out: str | Path, dt: float = 0.01) -
     modes = json.loads(path.read_text()).get("modes")
     if not modes or not {"free", "holding"} <= set(modes):
         raise UsageError(f"{str(path)!r} has no free/holding modes; only a pick-and-place run has them.")
+    free, held = np.asarray(modes["free"]["example_U"]), np.asarray(modes["holding"]["example_U"])
+    cfg_path = run_dir / "config.json"
+    task_name = json.loads(cfg_path.read_text()).get("task") if cfg_path.is_file() else None
+    return plot_mode_torques(free, held, out, dt=dt, task_name=task_name)
+
+
+def plot_mode_torques(
+    free: np.ndarray, held: np.ndarray, out: str | Path, *, dt: float = 0.01, task_name: str | None = None
+) -> Path:
+    """One panel per joint: torques ``free (T, nu)`` (grey) and ``held (T, nu)`` (red) over time; atomic PNG."""
     import matplotlib
 
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 
-    free, held = np.asarray(modes["free"]["example_U"]), np.asarray(modes["holding"]["example_U"])
+    out = Path(out)
+    free, held = np.asarray(free, dtype=float), np.asarray(held, dtype=float)
     names = [f"joint {j + 1}" for j in range(free.shape[1])]
-    cfg_path = run_dir / "config.json"
-    if cfg_path.is_file():
-        from smoothpolicy.tasks import TASKS, make_task
+    from smoothpolicy.tasks import TASKS, make_task
 
-        task_name = json.loads(cfg_path.read_text()).get("task")
-        if task_name in TASKS:
-            names = [n.replace("_", " ") for n in make_task(task_name).joint_names]
+    if task_name in TASKS:
+        names = [n.replace("_", " ") for n in make_task(task_name).joint_names]
     t = np.arange(free.shape[0]) * dt
     fig, axes = plt.subplots(free.shape[1], 1, figsize=(7, 2.2 * free.shape[1]), sharex=True)
     axes = np.atleast_1d(axes)
     for j, ax in enumerate(axes):
         ax.plot(t, free[:, j], color="0.4", label="free (grasp = 0)")
-        ax.plot(t, held[:, j], color="tab:red", label="holding the object (grasp = 1)")
+        ax.plot(
+            np.arange(held.shape[0]) * dt, held[:, j], color="tab:red", label="holding the object (grasp = 1)"
+        )
         ax.set_ylabel(f"{names[j]} torque (N·m)")
         ax.grid(alpha=0.3)
     axes[0].legend(loc="best", fontsize=8)

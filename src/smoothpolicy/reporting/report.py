@@ -57,8 +57,14 @@ def _slug(label: str) -> str:
     return label.replace(":", "_")
 
 
-def read_method(run_dir: str | Path, disturbances: Sequence[str]) -> MethodData:
-    """Read one run folder's config, metrics and the evaluation file of every disturbance label.
+def eval_file_name(label: str, mode: str = "free") -> str:
+    """``eval-<slug>.json`` of a disturbance label (``eval-holding-<slug>.json`` in the holding mode)."""
+    return f"eval-{'' if mode == 'free' else mode + '-'}{_slug(label)}.json"
+
+
+def read_method(run_dir: str | Path, disturbances: Sequence[str], mode: str = "free") -> MethodData:
+    """Read one run folder's config, metrics and the evaluation file of every disturbance label
+    (of the grasp ``mode``: ``"free"`` or ``"holding"``).
 
     Raises:
         UsageError: the folder, its config or an evaluation file is missing or malformed.
@@ -73,10 +79,12 @@ def read_method(run_dir: str | Path, disturbances: Sequence[str]) -> MethodData:
     evals = {}
     method = path.name
     for label in disturbances:
-        f = path / f"eval-{_slug(label)}.json"
+        f = path / eval_file_name(label, mode)
         if not f.is_file():
+            flag = "" if mode == "free" else f" --mode {mode}"
             raise UsageError(
-                f"run folder {str(path)!r} has no {f.name}; run `smoothpolicy evaluate {path} --disturbance {label}`."
+                f"run folder {str(path)!r} has no {f.name}; run `smoothpolicy evaluate {path} --disturbance "
+                f"{label}{flag}`."
             )
         try:
             evals[label] = json.loads(f.read_text())
@@ -389,8 +397,9 @@ def write_report(
     baseline_path: str | Path,
     *,
     title: str | None = None,
+    mode: str = "free",
 ) -> Path:
-    """Write ``out_dir/report.md`` and its figures from the runs' evaluation files.
+    """Write ``out_dir/report.md`` and its figures from the runs' evaluation files (of grasp ``mode``).
 
     Args:
         run_dirs: run folders, each with ``eval-<slug>.json`` for every label in ``disturbances``.
@@ -403,7 +412,7 @@ def write_report(
     """
     if "none" not in disturbances:
         raise UsageError("the report needs the undisturbed evaluation: include 'none' in the disturbances.")
-    methods = [read_method(r, disturbances) for r in run_dirs]
+    methods = [read_method(r, disturbances, mode) for r in run_dirs]
     names = [m.name for m in methods]
     if len(set(names)) != len(names):
         raise UsageError(f"run folders must have distinct names (they label the columns), got {names}.")
@@ -475,9 +484,67 @@ def write_report(
     return report
 
 
+def mode_table(per_mode: dict[str, Sequence[MethodData]], disturbances: Sequence[str]) -> str:
+    """Task error (m, mean ± std and median) per method, disturbance and grasp mode (pick-and-place)."""
+    modes = list(per_mode)
+    methods = per_mode[modes[0]]
+    head = "| Disturbance | mode | " + " | ".join(f"{m.name} mean ± std · median" for m in methods) + " |"
+    rows = [head, "|---|---|" + "---|" * len(methods)]
+    for label in disturbances:
+        for mode in modes:
+            cells = []
+            for m in per_mode[mode]:
+                s = m.evals[label]["summary"]
+                cells.append(f"{mean_pm_std(s)} · {sci(s.get('task_error_median'))}")
+            rows.append(f"| {row_name(label)} | {mode} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def write_mode_summary(
+    run_dirs: Sequence[str | Path], out_dir: str | Path, disturbances: Sequence[str], modes: Sequence[str]
+) -> Path:
+    """Write ``out_dir/report.md``: task error per grasp mode (VERONICA §4 pick-and-place) and, per run, the
+    torques of undisturbed episode 0 (the same initial state and goal) free and holding (Fig. 7).
+
+    Needs each run's evaluation files of every mode (``smoothpolicy evaluate RUN --mode both``).
+    """
+    from smoothpolicy.reporting.pickplace import plot_mode_torques
+
+    per_mode = {mode: [read_method(r, disturbances, mode) for r in run_dirs] for mode in modes}
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    first = per_mode[modes[0]][0].evals["none"]
+    lines = [
+        "# Task error per grasp mode",
+        "",
+        f"Task `{str(first.get('task')).split('+')[0]}`, {first['num_episodes']} episodes per mode and disturbance; "
+        "both modes start from the same initial states and goals and see the same noise (paired). Simulated in "
+        "MuJoCo. Per-mode reports with figures: " + ", ".join(f"[{m}]({m}/report.md)" for m in modes) + ".",
+        "",
+        mode_table(per_mode, disturbances),
+        "",
+    ]
+    if {"free", "holding"} <= set(modes):
+        lines += ["## Torques with and without the object (Fig. 7)", ""]
+        for free, held in zip(per_mode["free"], per_mode["holding"]):
+            png = plot_mode_torques(
+                np.asarray(free.evals["none"]["example"]["U"]),
+                np.asarray(held.evals["none"]["example"]["U"]),
+                out / f"grasp_torques_{free.name}.png",
+                dt=float(free.evals["none"]["example"].get("dt", 0.01)),
+                task_name=str(free.config.get("task")),
+            )
+            lines += [f"### {free.name}", "", f"![{free.name}]({png.name})", ""]
+    report = out / "report.md"
+    atomic_write_bytes(report, ("\n".join(lines) + "\n").encode())
+    return report
+
+
 __all__ = [
     "MethodData",
+    "eval_file_name",
     "mean_pm_std",
+    "mode_table",
     "read_baseline",
     "read_method",
     "row_name",
@@ -485,5 +552,6 @@ __all__ = [
     "smoothness_table",
     "stability_table",
     "task_error_table",
+    "write_mode_summary",
     "write_report",
 ]
