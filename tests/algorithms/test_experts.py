@@ -85,7 +85,7 @@ def test_table3_episode_counts():
     ]
 
 
-def test_cli_expert_demos_perturb_check(tmp_path, capsys):
+def test_cli_expert_demos_perturb_check(tmp_path, capsys, monkeypatch):
     out = tmp_path / "expert"
     sets = ["--set", "batch_size=500", "--set", "policy_hidden=16", "--set", "value_hidden=16"]
     sets += [
@@ -131,14 +131,25 @@ def test_cli_expert_demos_perturb_check(tmp_path, capsys):
     rows = json.loads((out / "eval-perturb.json").read_text())["rows"]
     assert [r["noise_std"] for r in rows] == [0.0, 0.01, 0.5]
     assert all(r["J"] > 0 and np.isfinite(r["return_mean"]) for r in rows)
-    # the Minari export is guarded: minari is not a dependency
+    # the Minari export (optional extra `minari`, installed by the test extra): the dataset holds the
+    # recorded observations and actions; without the package the option exits 2
     from smoothpolicy.algorithms.experts import minari_available
 
+    argv = ["demos", str(out), "--episodes", "2", "--out", str(tmp_path / "m.npz"), "--seed", "5"]
     if not minari_available():
-        rc = main(
-            ["demos", str(out), "--episodes", "1", "--out", str(tmp_path / "m.npz"), "--minari-id", "x/y-v0"]
-        )
-        assert rc == 2 and "minari" in capsys.readouterr().err
+        assert main([*argv, "--minari-id", "x/y-v0"]) == 2 and "minari" in capsys.readouterr().err
+        return
+    import minari
+
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
+    assert main([*argv, "--minari-id", "smoothpolicy/test-v0", "--no-progress"]) == 0
+    assert "Minari dataset smoothpolicy/test-v0 written" in capsys.readouterr().out
+    recorded = DemonstrationDataset.load(tmp_path / "m.npz")
+    ds = minari.load_dataset("smoothpolicy/test-v0")
+    assert ds.total_episodes == 2 and ds.total_steps == int(recorded.lengths.sum())
+    for ep, (obs, act) in zip(ds.iterate_episodes(), recorded.episodes()):
+        np.testing.assert_allclose(ep.observations[:-1], obs, atol=1e-6)  # minari keeps the final obs too
+        np.testing.assert_array_equal(ep.actions.astype(np.float32), act)
 
 
 def test_perturb_parameters_changes_mean_network_only():

@@ -127,10 +127,13 @@ def minari_available() -> bool:
     return True
 
 
-def export_minari(demos, dataset_id: str) -> str:  # pragma: no cover - minari is not installed here
-    """Write ``demos`` as a local Minari dataset ``dataset_id`` (only when minari is installed).
+def export_minari(demos, dataset_id: str) -> str:
+    """Write ``demos`` as a local Minari dataset ``dataset_id`` (needs ``pip install smoothpolicy[minari]``).
 
-    The episodes are replayed from their recorded seeds and actions through ``minari.DataCollector``.
+    The episodes are replayed from their recorded seeds and actions through ``minari.DataCollector``
+    (the environments are deterministic given the reset seed, so the observations are the recorded ones;
+    a test checks this). The dataset goes where Minari keeps local datasets (``MINARI_DATASETS_PATH``,
+    default ``~/.minari/datasets``).
     """
     import gymnasium as gym
     import minari
@@ -140,7 +143,13 @@ def export_minari(demos, dataset_id: str) -> str:  # pragma: no cover - minari i
         env.reset(seed=int(demos.seed) + k)
         for a in act:
             env.step(a)
-    env.create_dataset(dataset_id=dataset_id, algorithm_name="smoothpolicy-trpo-expert")
+    env.create_dataset(
+        dataset_id=dataset_id,
+        algorithm_name="smoothpolicy-trpo-expert",
+        description=f"{demos.num_episodes} episodes of a TRPO expert's mean action on {demos.env_id} "
+        f"(smoothpolicy demos, seed {demos.seed}; source {demos.source})",
+        eval_env=demos.env_id,
+    )
     return dataset_id
 
 
