@@ -720,11 +720,73 @@ def _cmd_train_ppo(args: argparse.Namespace) -> int:
 _TRAIN_COMMANDS.append(("ppo", _add_train_ppo))
 
 
+# --- `smoothpolicy reproduce`: the papers' tables and figures, one command each -------------------------
+_REPRODUCE_EPILOG = """\
+examples:
+  smoothpolicy reproduce --list                                    # experiments, quick-preset times
+  smoothpolicy reproduce veronica-table1 --preset quick --dry-run  # what it would run, what is done
+  smoothpolicy reproduce veronica-table1 --preset quick            # run (again: skips finished steps)
+  smoothpolicy reproduce spacil-table1 --preset paper --seeds 0,1,2,3,4
+  smoothpolicy reproduce veronica-table2 --preset paper --backend ray --address auto
+
+Runs go to RUNS/<experiment>/<preset>/, the report to REPORTS/<experiment>/<preset>/report.md (Markdown
++ PNG, the paper's numbers beside ours). Each step is a smoothpolicy command in its own process; a rerun
+skips finished steps and continues an interrupted training with --resume. See docs/REPRODUCE.md.
+"""
+
+
+def _add_reproduce(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "reproduce",
+        help="reproduce a paper table or figure: train, evaluate, report (resumable)",
+        formatter_class=_Formatter,
+        description="Run every step of an experiment of the papers (training, evaluation, comparison) as "
+        "smoothpolicy commands and write one report page beside the paper's numbers.",
+        epilog=_REPRODUCE_EPILOG,
+    )
+    p.add_argument("experiment", nargs="?", help="experiment name (see --list)")
+    p.add_argument("--preset", default="quick", help="quick (a 2-core machine) or paper (the papers' sizes)")
+    p.add_argument("--seeds", default=None, help="comma-separated training seeds (default: the preset's)")
+    p.add_argument("--backend", default=None, help="trajectory-optimization backend of training: local, ray")
+    p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
+    p.add_argument("--dry-run", action="store_true", help="list the steps and which are done; run nothing")
+    p.add_argument("--list", action="store_true", help="list the experiments with the quick preset's time")
+    p.add_argument("--runs", default="runs/reproduce", help="root folder of the runs")
+    p.add_argument("--reports", default="reports", help="root folder of the reports")
+    p.set_defaults(func=_cmd_reproduce)
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    import shlex
+
+    from smoothpolicy import reproduce
+
+    if args.list:
+        print(reproduce.list_experiments())
+        return 0
+    if not args.experiment:
+        raise UsageError(f"name an experiment (accepted: {', '.join(reproduce.EXPERIMENTS)}) or pass --list.")
+    plan = reproduce.plan(
+        args.experiment, args.preset, seeds=reproduce.parse_seeds(args.seeds), runs_root=args.runs,
+        reports_root=args.reports, backend=args.backend, address=args.address,
+    )  # fmt: skip
+    if args.dry_run:
+        reproduce.check_commands(plan)
+        print(reproduce.describe(plan))
+        return 0
+    argv = ["smoothpolicy", "reproduce", args.experiment, "--preset", args.preset]
+    for flag in ("seeds", "backend", "address"):
+        if getattr(args, flag) is not None:
+            argv += [f"--{flag}", getattr(args, flag)]
+    return reproduce.execute(plan, command=shlex.join(argv))
+
+
 # Sub-commands are registered here in the order `--help` lists them.
 _COMMANDS = [_add_tasks]
 _COMMANDS += [_add_trajopt]
 _COMMANDS += [_add_expert, _add_demos, _add_train, _add_perturb_check]
 _COMMANDS += [_add_evaluate, _add_compare]
+_COMMANDS += [_add_reproduce]
 
 
 def build_parser() -> argparse.ArgumentParser:

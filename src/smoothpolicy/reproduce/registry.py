@@ -1,0 +1,599 @@
+"""The experiments of ``smoothpolicy reproduce``: one :class:`Experiment` per paper table or figure.
+
+Adding an experiment is a builder ``def _name(preset) -> ExperimentSpec`` from the helpers below and one
+:func:`_register` line. Runs that two experiments share (the kuka3 runs of Table 1 are also Fig. 5's,
+Fig. 13's and Table 2's 3-DOF column) are built by one helper with ``home=`` the experiment that holds
+them, so they train once; ``tests/test_reproduce.py`` checks that every shared run has one command.
+
+Paper numbers are copied from the papers' text (``shared/papers/000_…`` VERONICA, ``002_…`` SPaCIL).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+from smoothpolicy.reproduce.spec import (
+    Compare,
+    CostTable,
+    Evaluation,
+    Experiment,
+    ExperimentSpec,
+    Figure,
+    ImitationTable,
+    MedianErrorTable,
+    ModeTable,
+    PerturbTable,
+    Run,
+    TaskErrorTable,
+)
+
+PRESETS = ("quick", "paper")  # what --preset accepts (``tiny`` is a test-only preset of veronica-cartpole)
+TABLE1_ROWS = ("none", "sensor:0.01", "transition:0.01", "mass:-0.25")  # VERONICA Table 1, ζ = 0.01
+DISTURBANCES = (*TABLE1_ROWS, "sensor:0.05")  # + Fig. 3c (ζ = 0.05)
+EPISODES = 100  # the papers' 100 test initializations / episodes (evaluation is fast)
+CACHE = "@cache"  # stands for the shared TO-baseline cache folder (runs/reproduce/.to-baseline)
+
+
+def _slug(label: str) -> str:
+    return label.replace(":", "_")  # = sim.disturbances.Disturbance.slug for these labels (tested)
+
+
+# ---------------------------------------------------------------------------------------- helpers
+def veronica_run(
+    task: str,
+    reg: str,
+    preset: str,
+    *,
+    name: str | None = None,
+    label: str | None = None,
+    home: str | None = None,
+    extra: tuple[str, ...] = (),
+    quick_s: float = 360.0,
+) -> Run:
+    """``smoothpolicy train veronica --task TASK --reg REG --preset PRESET [extra]``."""
+    short = task.replace("-reach", "").replace("-swingup", "")
+    return Run(
+        name=name or f"{short}-{reg}",
+        command=("train", "veronica", "--task", task, "--reg", reg, "--preset", preset, *extra),
+        label=label or {"none": "none", "gaussian": "Gaussian", "ar": "AR", "sar": "SAR"}[reg],
+        done_file="eval-model.json",  # written after the last ADMM iteration (policy.pt is saved every one)
+        backend=True,
+        home=home,
+        quick_s=quick_s,
+    )
+
+
+def _kuka3(reg: str, preset: str) -> Run:
+    """A kuka3-reach run of Table 1 (held in veronica-table1's folder, shared with the other experiments)."""
+    quick = {"none": 270, "gaussian": 270, "ar": 640, "sar": 300}[reg]  # docs/BENCHMARKS.md
+    return veronica_run("kuka3-reach", reg, preset, home="veronica-table1", quick_s=quick)
+
+
+def robustness_eval(run: str, *, episodes: int = EPISODES, modes: tuple[str, ...] = ("free",)) -> Evaluation:
+    """``smoothpolicy evaluate RUN`` under every disturbance of Table 1 and Fig. 3 (paired seed 0)."""
+    outputs = tuple(
+        f"eval-{'' if mode == 'free' else mode + '-'}{_slug(d)}.json" for mode in modes for d in DISTURBANCES
+    )
+    return Evaluation(
+        run=run,
+        command=(
+            "evaluate",
+            "--episodes",
+            str(episodes),
+            "--disturbance",
+            ",".join(DISTURBANCES),
+            "--seed",
+            "0",
+            "--cache",
+            CACHE,
+        ),
+        outputs=outputs,
+        quick_s=40.0 * len(modes),
+    )
+
+
+def robustness_compare(
+    runs: tuple[str, ...], title: str, *, episodes: int = EPISODES, name: str = ""
+) -> Compare:
+    """``smoothpolicy compare RUNS --also sensor:0.05`` (evaluations are reused; Table 1 + Fig. 3 layout)."""
+    return Compare(
+        name=name,
+        runs=runs,
+        options=(
+            "--episodes",
+            str(episodes),
+            "--seed",
+            "0",
+            "--cache",
+            CACHE,
+            "--also",
+            "sensor:0.05",
+            "--title",
+            title,
+        ),
+    )
+
+
+def pickplace_modes() -> tuple[str, ...]:
+    """HOOK (pick-and-place per-mode evaluation): the grasp modes ``smoothpolicy evaluate`` writes files for.
+
+    With ``smoothpolicy.evaluation.MODES`` (``evaluate`` evaluates both modes of a task with an object and
+    writes ``eval-holding-<slug>.json`` beside ``eval-<slug>.json``) both modes are expected; without it
+    only the free mode is (the holding mode is then reported from ``eval-model.json`` alone).
+    """
+    try:
+        from smoothpolicy.evaluation import MODES
+    except ImportError:  # pragma: no cover - depends on the evaluation layer's version
+        return ("free",)
+    return tuple(MODES)
+
+
+def _figs(*pairs: tuple[str, str]) -> tuple[Figure, ...]:
+    return tuple(Figure(caption, source) for caption, source in pairs)
+
+
+_COST_FIGS = (
+    ("Cost percentiles, uncapped, log axis (our reading of Fig. 3)", "compare:/cost_percentiles_log.png"),
+    (
+        "Cost percentiles capped at 2 × max TO-baseline cost, as the paper draws them",
+        "compare:/cost_percentiles.png",
+    ),
+)
+
+
+# ------------------------------------------------------------------------------------ paper numbers
+_V_TABLE1 = {  # VERONICA Table 1 (kuka3-reach, ζ = 0.01, m): mean ± std over 100 initializations
+    "Gaussian": ("1.62e-1 ± 5.05e-2", "1.75e-1 ± 7.85e-2", "1.73e-1 ± 7.59e-2", "2.14e-1 ± 8.26e-2"),
+    "VERONICA-AR": ("6.26e-2 ± 3.96e-2", "7.11e-2 ± 7.57e-2", "8.66e-2 ± 1.03e-1", "5.24e-2 ± 3.27e-2"),
+    "VERONICA-SAR": ("6.39e-2 ± 2.70e-2", "6.61e-2 ± 2.42e-2", "7.75e-2 ± 3.99e-2", "1.23e-1 ± 2.16e-2"),
+}
+V_TABLE1_PAPER = tuple(
+    (f"paper {col}", tuple(zip(TABLE1_ROWS, vals, strict=True))) for col, vals in _V_TABLE1.items()
+)
+V_TABLE2_PAPER = ("6.39e-2", "1.23e-1", "1.32e-1")  # VERONICA Table 2: SAR median task error, M = 3, 5, 7
+
+# SPaCIL Tables 1 and 2 (Gym v2, 5 seeds). The text of the paper we have lost most GAIL/SPaCIL cells of
+# Tables 1/2; where Table 4's noise-0 column gives SPaCIL's model we use it and say so.
+SPACIL_RETURN = {  # env: (expert, GAIL, SPaCIL)
+    "Reacher": ("-4.18 ± 1.79", "", "-4.18 ± 1.79 (Table 4)"),
+    "Hopper": ("3562.04 ± 26.61", "", "3662.71 ± 39.27 (Table 4)"),
+    "Walker2d": ("4224.34 ± 18.79", "", "4397.58 ± 6.92 (Table 4)"),
+    "HalfCheetah": ("4022.09 ± 79.72", "4064.12 ± 120.30", "4141.10 ± 93.84"),
+    "Ant": ("4872.84 ± 568.69", "4587.81 ± 117.84", "4788.73 ± 75.18"),
+}
+SPACIL_J = {
+    "Reacher": ("1.77e-05 ± 3.34e-06", "5.86e-5 ± 9.79e-5", "2.69e-5 ± 2.02e-5"),
+    "Hopper": ("12.34 ± 0.089", "", "7.77 ± 0.067 (Table 4)"),
+    "Walker2d": ("56.61 ± 0.031", "117.31 ± 6.65", "35.61 ± 0.47"),
+    "HalfCheetah": ("23.88 ± 11.70", "", "17.73 ± 0.11 (Table 4)"),
+    "Ant": ("6.4 ± 3.81e-3", "1.543 ± 0.62", "0.93 ± 0.09"),
+}
+# SPaCIL Table 4 (return G, J) per parameter-noise std. The text's header reads "0 0.1 0.09 0.05 0.01 0.001"
+# (a second copy reads "0.00" for the third column); we use 0.09 and run that level too.
+PERTURB_LEVELS = ("0.001", "0.01", "0.05", "0.09", "0.1")
+_T4_LEVELS = ("0", "0.1", "0.09", "0.05", "0.01", "0.001")
+_T4 = {
+    "Reacher": (
+        ("-4.18±1.79", "-163.44±43.95", "-47.07±11.08", "-30.12±10.25", "-11.67±2.18", "-12.35±2.14"),
+        ("2.69e-5±2.02e-5", "14.42±2.06", "1.02±0.12", "0.29±0.05", "8.67e-4±1.79e-4", "3.72e-4±7.85e-5"),
+    ),
+    "Hopper": (
+        ("3662.71±39.27", "79.73±73.48", "4.69±0.033", "383.59±313.75", "2644.44±1207.97", "3667.35±9.72"),
+        ("7.77±0.067", "18.24±3.01", "18.34±0.0162", "5.43±0.13", "6.732±0.27", "7.86±0.19"),
+    ),
+    "Walker2d": (
+        ("4397.58±6.92", "3.21±2.81", "61.92±53.04", "245.21±119.8", "4199.56±17.19", "4329.44±10.69"),
+        ("35.61±0.067", "85.91±1.06", "125.97±6.06", "37.56±1.60", "39.37±1.1", "38.53±0.12"),
+    ),
+    "HalfCheetah": (
+        (
+            "4141.10±93.84",
+            "-743.56±60.59",
+            "-729.94±242.07",
+            "128.97±141.52",
+            "3642.23±75.71",
+            "4061.67±75.59",
+        ),
+        ("17.73±0.11", "61.63±6.72", "88.67±33.76", "4.47±2.03", "17.72±0.19", "18.51±0.21"),
+    ),
+    "Ant": (
+        (
+            "4788.73±75.18",
+            "-4880.08±1719.81",
+            "-1454.50±961.96",
+            "1685.58±482.09",
+            "4561.18±617.04",
+            "4628.54±893.13",
+        ),
+        ("0.93±0.09", "186.91±74.77", "43.58±27.72", "1.64±2.27", "0.91±0.07", "0.97±0.04"),
+    ),
+}
+SPACIL_TABLE4 = tuple(
+    (env, tuple((lvl, (g, j)) for lvl, g, j in zip(_T4_LEVELS, gs, js, strict=True)))
+    for env, (gs, js) in _T4.items()
+)
+SPACIL_ENVS = ("Reacher", "Hopper", "Walker2d", "HalfCheetah", "Ant")
+SPACIL_QUICK_ENVS = ("Reacher", "Hopper")  # the quick preset covers these two (minutes each on 2 cores)
+
+
+# --------------------------------------------------------------------------------------- experiments
+def _veronica_table1(preset: str) -> ExperimentSpec:
+    regs = ("none", "gaussian", "ar", "sar")
+    runs = tuple(_kuka3(r, preset) for r in regs)
+    names = tuple(r.name for r in runs)
+    return ExperimentSpec(
+        runs=runs,
+        evaluations=tuple(robustness_eval(n) for n in names),
+        compares=(robustness_compare(names, "VERONICA Table 1 / Fig. 3: kuka3-reach, four regularizers"),),
+        tables=(TaskErrorTable(names, DISTURBANCES, paper=V_TABLE1_PAPER), CostTable(names)),
+        figures=_figs(
+            *_COST_FIGS,
+            (
+                "Torques of episode 0 against time and joint angle, TO dashed (Fig. 2b-c)",
+                "compare:/torque_profiles.png",
+            ),
+            ("Q_BC against ADMM iteration (Fig. 12b)", "compare:/q_bc.png"),
+        ),
+        notes=(
+            "The paper trains N = 5000 trajectories, 300 epochs, up to 15 ADMM iterations (Appendix D) and "
+            "evaluates in PyBullet; we simulate in MuJoCo from the same URDF." + _quick_note(preset),
+        ),
+    )
+
+
+def _quick_note(preset: str) -> str:
+    return (
+        " This is the `quick` preset (N = 200, 40 epochs, 4 ADMM iterations for kuka3): far below the "
+        "paper's budget, so the paper's numbers are a target, not a like-for-like comparison."
+        if preset == "quick"
+        else ""
+    )
+
+
+def _veronica_table2(preset: str) -> ExperimentSpec:
+    k3 = _kuka3("sar", preset)
+    k5 = veronica_run("kuka5-reach", "sar", preset, quick_s=480)
+    k7 = veronica_run("kuka7-reach", "sar", preset, quick_s=600)
+    k7g = veronica_run("kuka7-reach", "gaussian", preset, quick_s=560)
+    return ExperimentSpec(
+        runs=(k3, k5, k7, k7g),
+        evaluations=tuple(robustness_eval(r.name) for r in (k3, k5, k7, k7g)),
+        compares=(robustness_compare((k7g.name, k7.name), "VERONICA Fig. 6: kuka7-reach, Gaussian vs SAR"),),
+        tables=(
+            MedianErrorTable((k3.name, k5.name, k7.name), ("M = 3", "M = 5", "M = 7"), paper=V_TABLE2_PAPER),
+            TaskErrorTable((k7g.name, k7.name), DISTURBANCES),
+        ),
+        figures=_figs(
+            ("7-DOF cost percentiles, uncapped, log axis (Fig. 6)", "compare:/cost_percentiles_log.png"),
+            (
+                "7-DOF cost percentiles, capped (Fig. 6 caps at 3 × max baseline cost; ours at 2 ×)",
+                "compare:/cost_percentiles.png",
+            ),
+        ),
+        notes=(
+            "The 3-DOF column is veronica-table1's SAR run (trained once, shared). Fig. 6 compares Gaussian "
+            "and SAR on 7 DOF, so a 7-DOF Gaussian run is included." + _quick_note(preset),
+        ),
+    )
+
+
+def _veronica_eps(preset: str) -> ExperimentSpec:
+    none, sar = _kuka3("none", preset), _kuka3("sar", preset)
+    none = dataclasses.replace(none, label="ε = 0 (reg none)")
+    sar = dataclasses.replace(sar, label="ε = 0.005 (SAR)")
+    more = tuple(
+        veronica_run(
+            "kuka3-reach",
+            "sar",
+            preset,
+            name=f"kuka3-sar-eps{e}",
+            label=f"ε = {e}",
+            extra=("--eps", e),
+            quick_s=300,
+        )
+        for e in ("0.01", "0.025", "0.05")
+    )
+    runs = (none, sar, *more)
+    names = tuple(r.name for r in runs)
+    return ExperimentSpec(
+        runs=runs,
+        evaluations=tuple(robustness_eval(n) for n in names),
+        compares=(robustness_compare(names, "VERONICA Fig. 13: kuka3-reach SAR, perturbation bound ε"),),
+        tables=(TaskErrorTable(names, DISTURBANCES), CostTable(names)),
+        figures=_figs(*_COST_FIGS),
+        notes=(
+            "ε = 0 is the unregularized run (a zero-radius ball makes SAR's term vanish; the configuration "
+            "refuses eps = 0), and ε = 0.005 is the preset's SAR run; both are veronica-table1's. The paper "
+            "shows Fig. 13 only (no table): ε ∈ {0.005, 0.01} track the TO baseline best."
+            + _quick_note(preset),
+        ),
+    )
+
+
+def _veronica_ppo(preset: str) -> ExperimentSpec:
+    ar, sar = _kuka3("ar", preset), _kuka3("sar", preset)
+    ppo = Run(
+        name="kuka3-ppo",
+        command=("train", "ppo", "--match-samples", "@kuka3-sar"),
+        label="PPO",
+        resumable=False,
+        quick_s=180,
+    )
+    names = (ar.name, sar.name, ppo.name)
+    return ExperimentSpec(
+        runs=(ar, sar, ppo),
+        evaluations=(robustness_eval(ppo.name), robustness_eval(ar.name), robustness_eval(sar.name)),
+        compares=(robustness_compare(names, "VERONICA Fig. 5: PPO at VERONICA-SAR's sample count"),),
+        tables=(TaskErrorTable(names, DISTURBANCES), CostTable(names)),
+        figures=_figs(
+            (
+                "PPO learning curve with each VERONICA run's 95th-percentile cost (Fig. 5)",
+                "compare:/ppo_learning_curve.png",
+            ),
+            *_COST_FIGS,
+        ),
+        notes=(
+            "PPO gets `num_trajectories × T × ADMM iterations run` of the SAR run in environment steps "
+            "(docs/EVALUATION.md). The paper's Fig. 5 baseline is VERONICA-AR's 95th-percentile cost; both AR "
+            "and SAR are drawn. PPO has no --resume: an interrupted PPO step starts again.",
+        ),
+    )
+
+
+def _veronica_cartpole(preset: str) -> ExperimentSpec:
+    extra: tuple[str, ...] = ()
+    episodes = EPISODES
+    if preset == "tiny":  # test-only: seconds, not a result
+        extra = (
+            "--num-trajectories",
+            "4",
+            "--epochs",
+            "2",
+            "--admm-iterations",
+            "1",
+            "--eval-episodes",
+            "2",
+            "--workers",
+            "0",
+        )
+        episodes = 3
+    train_preset = "quick" if preset == "tiny" else preset
+    regs = ("sar",) if preset == "tiny" else ("gaussian", "sar")  # tiny: one run, for the test's speed
+    runs = tuple(veronica_run("cartpole-swingup", reg, train_preset, extra=extra, quick_s=70) for reg in regs)
+    names = tuple(r.name for r in runs)
+    return ExperimentSpec(
+        runs=runs,
+        evaluations=tuple(robustness_eval(n, episodes=episodes) for n in names),
+        compares=(
+            robustness_compare(
+                names, "VERONICA Fig. 2a: cart-pole swing-up, Gaussian vs SAR", episodes=episodes
+            ),
+        ),
+        tables=(TaskErrorTable(names, DISTURBANCES), CostTable(names)),
+        figures=_figs(
+            (
+                "Force on the cart of episode 0 against time and cart position, TO dashed (Fig. 2a)",
+                "compare:/torque_profiles.png",
+            ),
+            ("Q_BC against ADMM iteration (Fig. 12a)", "compare:/q_bc.png"),
+            ("Cost percentiles, uncapped, log axis", "compare:/cost_percentiles_log.png"),
+        ),
+        notes=(
+            "The paper shows the cart-pole only as force profiles (Fig. 2a) and Q_BC (Fig. 12a); it gives no "
+            "numbers to compare. Task error here is the pole-tip distance to upright (m).",
+        ),
+    )
+
+
+def _veronica_pickplace(preset: str) -> ExperimentSpec:
+    run = veronica_run("kuka3-pickplace", "sar", preset, quick_s=420)
+    modes = pickplace_modes()
+    return ExperimentSpec(
+        runs=(run,),
+        evaluations=(robustness_eval(run.name, modes=modes),),
+        # compare writes report.md (task error per mode) plus free/ and holding/ reports and the torques
+        compares=(robustness_compare((run.name,), "VERONICA Fig. 7: kuka3 pick-and-place, one SAR policy"),),
+        tables=(ModeTable(run.name, DISTURBANCES),),
+        figures=_figs(
+            (
+                "Torques of one policy from the same start in MuJoCo, free and holding the 5 kg object (Fig. 7)",
+                f"compare:/grasp_torques_{run.name}-seed{{seed}}.png",
+            ),
+            (
+                "The same on the TO model (from training's eval-model.json)",
+                f"run:{run.name}/fig-grasp-torques.png",
+            ),
+        ),
+        notes=(
+            "The paper gives no pick-and-place numbers, only Fig. 7. `smoothpolicy evaluate` evaluates both grasp "
+            "modes of the task from the same initial states and goals (registry.pickplace_modes is the hook); "
+            "the TO-model check of training (eval-model.json) has both too." + _quick_note(preset),
+        ),
+    )
+
+
+def _imitation_runs(env: str, preset: str, home: str) -> tuple[Run, Run, Run, Run]:
+    """expert → demos → GAIL and SPaCIL for one Gymnasium environment (held in spacil-table1's folder)."""
+    low = env.lower()
+    gym_id = f"{env}-v5"
+    q = {"Reacher": (300, 240, 240), "Hopper": (660, 420, 420)}.get(env, (1800, 900, 900))
+    expert = Run(
+        name=f"{low}-expert",
+        command=("expert", "--env", gym_id, "--preset", preset),
+        label="Expert",
+        seeded=False,
+        home=home,
+        quick_s=q[0],
+    )
+    demos = Run(
+        name=f"{low}-demos.npz",
+        command=("demos", f"@{low}-expert"),
+        label="Demonstrations",
+        seeded=False,
+        output="file",
+        resumable=False,
+        home=home,
+        quick_s=15,
+    )
+    il = tuple(
+        Run(
+            name=f"{low}-{algo}",
+            label=algo.upper() if algo == "gail" else "SPaCIL",
+            home=home,
+            quick_s=q[i],
+            command=("train", algo, "--env", gym_id, "--demos", f"@{low}-demos.npz", "--preset", preset),
+            done_file="eval-final.json",
+        )
+        for i, algo in ((1, "gail"), (2, "spacil"))
+    )
+    return expert, demos, il[0], il[1]
+
+
+def _spacil_table1(preset: str) -> ExperimentSpec:
+    envs = SPACIL_QUICK_ENVS if preset == "quick" else SPACIL_ENVS
+    runs, rows, evals = [], [], []
+    for env in envs:
+        expert, demos, gail, spacil = _imitation_runs(env, preset, "spacil-table1")
+        runs += [expert, demos, gail, spacil]
+        rows.append((env, expert.name, demos.name, gail.name, spacil.name))
+        evals.append(
+            Evaluation(
+                run=expert.name,
+                command=("perturb-check", "--noise", "0", "--episodes", "100", "--j-trajectories", "150"),
+                outputs=("eval-perturb.json",),
+                quick_s=60,
+            )
+        )
+    return ExperimentSpec(
+        runs=tuple(runs),
+        evaluations=tuple(evals),
+        tables=(
+            ImitationTable(
+                tuple(rows),
+                paper_return=tuple((e, SPACIL_RETURN[e]) for e in envs),
+                paper_j=tuple((e, SPACIL_J[e]) for e in envs),
+            ),
+        ),
+        default_seeds=(0,) if preset == "quick" else (0, 1, 2, 3, 4),
+        notes=(
+            (
+                "The quick preset covers Reacher and Hopper only (Walker2d, HalfCheetah, Ant need far more "
+                "samples than a 2-core machine gives in an hour); TRPO quick settings: batch 5000, experts 200 "
+                "iterations (Reacher 100), GAIL/SPaCIL 100 iterations (Reacher 60)."
+                if preset == "quick"
+                else "The paper preset: batch 50000 (Reacher 5000), 500 iterations (Reacher 200), 5 seeds."
+            ),
+            "Return: mean action, 100 episodes of the best model; J (Eq. 17) over 150 stochastic trajectories, "
+            "in the policy's normalized input space (docs/SPACIL.md), so not comparable to the paper's scale. "
+            "Expert: `perturb-check EXPERT --noise 0` (the same return/J evaluation). Gymnasium v5 tasks; the "
+            "paper's are Gym v2. '±' over seeds (ours) / over 5 seeds (paper).",
+        ),
+    )
+
+
+def _spacil_perturb(preset: str) -> ExperimentSpec:
+    envs = SPACIL_QUICK_ENVS if preset == "quick" else SPACIL_ENVS
+    episodes, traj = ("20", "20") if preset == "quick" else ("100", "150")
+    runs, evals, rows = [], [], []
+    for env in envs:
+        expert, demos, _, spacil = _imitation_runs(env, preset, "spacil-table1")
+        runs += [expert, demos, spacil]
+        rows.append((env, spacil.name))
+        evals.append(
+            Evaluation(
+                run=spacil.name,
+                command=(
+                    "perturb-check",
+                    "--noise",
+                    ",".join(PERTURB_LEVELS),
+                    "--episodes",
+                    episodes,
+                    "--j-trajectories",
+                    traj,
+                ),
+                outputs=("eval-perturb.json",),
+                quick_s=240,
+            )
+        )
+    return ExperimentSpec(
+        runs=tuple(runs),
+        evaluations=tuple(evals),
+        tables=(PerturbTable(tuple(rows), paper=tuple(p for p in SPACIL_TABLE4 if p[0] in envs)),),
+        default_seeds=(0,),
+        notes=(
+            "The SPaCIL runs are spacil-table1's (trained once, shared). N(0, std²) noise on every weight of "
+            f"the mean network; {episodes} episodes and {traj} J trajectories per level.",
+        ),
+    )
+
+
+# ------------------------------------------------------------------------------------------ registry
+EXPERIMENTS: dict[str, Experiment] = {}
+
+
+def _register(
+    name: str,
+    paper: str,
+    description: str,
+    build: Callable[[str], ExperimentSpec],
+    presets: tuple[str, ...] = PRESETS,
+) -> None:
+    EXPERIMENTS[name] = Experiment(name, description, paper, tuple((p, build(p)) for p in presets))
+
+
+def _build_registry() -> None:
+    _register(
+        "veronica-table1",
+        "VERONICA Table 1, Fig. 3",
+        "kuka3-reach, regularizers none/Gaussian/AR/SAR: task error undisturbed, sensor, environment, "
+        "mismatch (ζ = 0.01) and cost percentiles",
+        _veronica_table1,
+    )
+    _register(
+        "veronica-table2",
+        "VERONICA Table 2, Fig. 6",
+        "SAR on kuka3/5/7-reach: median task error; 7-DOF cost percentiles (Gaussian vs SAR)",
+        _veronica_table2,
+    )
+    _register(
+        "veronica-eps",
+        "VERONICA Appendix F, Fig. 13",
+        "SAR on kuka3-reach with ε ∈ {0, 0.005, 0.01, 0.025, 0.05}",
+        _veronica_eps,
+    )
+    _register(
+        "veronica-ppo",
+        "VERONICA Fig. 5",
+        "VERONICA (AR, SAR) against PPO at equal sample count on kuka3-reach",
+        _veronica_ppo,
+    )
+    _register(
+        "veronica-cartpole",
+        "VERONICA Fig. 2a, Fig. 12a",
+        "cart-pole swing-up, Gaussian vs SAR: force profiles and robustness",
+        _veronica_cartpole,
+        presets=(*PRESETS, "tiny"),
+    )
+    _register(
+        "veronica-pickplace",
+        "VERONICA Fig. 7",
+        "kuka3 pick-and-place, one SAR policy free and holding a 5 kg object",
+        _veronica_pickplace,
+    )
+    _register(
+        "spacil-table1",
+        "SPaCIL Tables 1 and 2",
+        "expert → demos → GAIL and SPaCIL: return and J (quick: Reacher, Hopper; paper: all five)",
+        _spacil_table1,
+    )
+    _register(
+        "spacil-perturb",
+        "SPaCIL Table 4",
+        "return and J of the SPaCIL policies with Gaussian noise on their parameters",
+        _spacil_perturb,
+    )
+    # veronica-hopper (Fig. 8) is added once the hopper-hop task lands: a builder and one _register line.
+
+
+_build_registry()

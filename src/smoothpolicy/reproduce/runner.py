@@ -1,0 +1,532 @@
+"""Plan an experiment into ``smoothpolicy`` commands, and run them resumably, one process per step.
+
+Each step runs as ``python -m smoothpolicy ...`` in a child process (not ``cli.main`` in this process):
+the exact command of the report is what ran and can be copied; SB3's global seeding, torch's thread count
+and MuJoCo state never leak from one step into the next; a crash or an out-of-memory kill of one step
+leaves the orchestrator alive to say which step failed; and each step's output goes to its own log file.
+Ctrl-C reaches the child too (same process group); the runner waits for it to save and exits with 130.
+
+A step is *done* when its record (``<folder>/.steps/<id>.json``, written after the command exits 0) holds
+the same command and its output files exist; a rerun skips it. A training step that was interrupted is
+continued with ``--resume`` when its folder has ``checkpoint.pt``, else started again from an empty folder.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+from smoothpolicy import __version__
+from smoothpolicy.reproduce.registry import CACHE, EXPERIMENTS, PRESETS
+from smoothpolicy.reproduce.spec import Experiment, ExperimentSpec, Run
+from smoothpolicy.runio import UsageError, atomic_write_json
+
+RECORDS = ".steps"
+
+
+@dataclass(frozen=True)
+class Step:
+    """One resolved command.
+
+    Attributes:
+        kind: ``train`` (a :class:`Run`), ``evaluate`` (an evaluation command) or ``report`` (``compare``).
+        name: what the progress line calls it (e.g. ``kuka3-sar-seed0``).
+        argv: the ``smoothpolicy`` arguments that run it (without ``--resume``).
+        identity: the arguments that define its result (``argv`` without ``--backend``/``--address``).
+        path: the run folder, output file or report folder.
+        done_files: files that exist once it has finished.
+        record: its record file; ``log`` its output.
+        resumable: a rerun after an interruption passes ``--resume`` (when ``path/checkpoint.pt`` exists).
+        estimate_s: estimated wall time of the quick preset on the 2-core VM.
+        home: the experiment whose folder holds the output (another one's for a shared run).
+        after: records of the steps whose outputs it reads; it is done only if its record is newer
+            (a retrained run makes its evaluations and reports run again).
+    """
+
+    kind: Literal["train", "evaluate", "report"]
+    name: str
+    argv: tuple[str, ...]
+    identity: tuple[str, ...]
+    path: Path
+    done_files: tuple[Path, ...]
+    record: Path
+    log: Path
+    resumable: bool
+    estimate_s: float
+    home: str
+    after: tuple[Path, ...] = ()
+
+    @property
+    def command(self) -> str:
+        return "smoothpolicy " + " ".join(_quote(a) for a in self.argv)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """An experiment at a preset and seeds, resolved to folders and commands."""
+
+    experiment: Experiment
+    preset: str
+    seeds: tuple[int, ...]
+    spec: ExperimentSpec
+    steps: tuple[Step, ...]
+    runs_root: Path
+    report_dir: Path
+    run_paths: tuple[tuple[tuple[str, int | None], Path], ...]
+
+    def run_path(self, name: str, seed: int | None) -> Path:
+        paths = dict(self.run_paths)
+        return paths.get((name, seed)) or paths[(name, None)]
+
+    def seeds_of(self, name: str) -> tuple[int | None, ...]:
+        run = _run_by_name(self.spec, name)
+        return self.seeds if run.seeded else (None,)
+
+
+def _quote(arg: str) -> str:
+    import shlex
+
+    return shlex.quote(arg)
+
+
+def _run_by_name(spec: ExperimentSpec, name: str) -> Run:
+    for run in spec.runs:
+        if run.name == name:
+            return run
+    raise KeyError(f"no run named {name!r} in the experiment")  # a registry bug; tests catch it
+
+
+# ---------------------------------------------------------------------------------------- validation
+def get_experiment(name: str) -> Experiment:
+    if name not in EXPERIMENTS:
+        raise UsageError(
+            f"experiment {name!r} is not known; accepted: {', '.join(EXPERIMENTS)} (see --list)."
+        )
+    return EXPERIMENTS[name]
+
+
+def check_preset(experiment: Experiment, preset: str) -> str:
+    if preset not in experiment.preset_names:
+        raise UsageError(
+            f"--preset {preset!r} is not a preset of {experiment.name}; accepted: {', '.join(PRESETS)}."
+        )
+    return preset
+
+
+def parse_seeds(text: str | None) -> tuple[int, ...] | None:
+    """``"0,1,2"`` → ``(0, 1, 2)``; ``None`` → ``None`` (the preset's default seeds)."""
+    if text is None:
+        return None
+    parts = [p.strip() for p in text.split(",")]
+    if not parts or any(not p.isdigit() for p in parts):
+        raise UsageError(f"--seeds {text!r} must be comma-separated integers >= 0, e.g. 0,1,2.")
+    seeds = tuple(int(p) for p in parts)
+    if len(set(seeds)) != len(seeds):
+        raise UsageError(f"--seeds {text!r} lists a seed twice; give each seed once, e.g. 0,1,2.")
+    return seeds
+
+
+# -------------------------------------------------------------------------------------------- plan
+def plan(
+    name: str,
+    preset: str = "quick",
+    *,
+    seeds: Sequence[int] | None = None,
+    runs_root: str | Path = "runs/reproduce",
+    reports_root: str | Path = "reports",
+    backend: str | None = None,
+    address: str | None = None,
+) -> Plan:
+    """Resolve experiment ``name`` at ``preset`` into its steps (nothing runs).
+
+    Folders: ``<runs_root>/<home>/<preset>/<run>[-seed<S>]`` (``home`` = the experiment holding the run),
+    reports ``<reports_root>/<name>/<preset>/`` (``seed<S>/`` per seed for the ``compare`` reports).
+    """
+    exp = get_experiment(name)
+    check_preset(exp, preset)
+    if backend not in (None, "local", "ray"):
+        raise UsageError(f"--backend {backend!r} is not known; accepted: local, ray.")
+    if address is not None and backend != "ray":
+        raise UsageError("--address is the Ray cluster's address; give it with --backend ray.")
+    spec = exp.spec(preset)
+    seeds = tuple(seeds) if seeds is not None else spec.default_seeds
+    root = Path(runs_root)
+    report_dir = Path(reports_root) / exp.name / preset
+    cache = root / ".to-baseline"
+
+    def base(run: Run) -> Path:
+        return root / (run.home or exp.name) / preset
+
+    paths: dict[tuple[str, int | None], Path] = {}
+    for run in spec.runs:
+        for s in seeds if run.seeded else (None,):
+            paths[(run.name, s)] = base(run) / (run.name if s is None else f"{run.name}-seed{s}")
+
+    def resolve(tokens: Sequence[str], seed: int | None) -> list[str]:
+        out = []
+        for t in tokens:
+            if t == CACHE:
+                out.append(str(cache))
+            elif t.startswith("@"):
+                ref = _run_by_name(spec, t[1:])
+                out.append(str(paths[(ref.name, seed if ref.seeded else None)]))
+            else:
+                out.append(t)
+        return out
+
+    def record_of(name: str, seed: int | None) -> Path:
+        run = _run_by_name(spec, name)
+        path = paths[(run.name, seed if run.seeded else None)]
+        return base(run) / RECORDS / f"{path.name}.json"
+
+    backend_opts = (
+        []
+        if backend is None
+        else ["--backend", backend] + ([] if address is None else ["--address", address])
+    )
+    steps: list[Step] = []
+    for run in spec.runs:
+        for s in seeds if run.seeded else (None,):
+            path = paths[(run.name, s)]
+            identity = [*resolve(run.command, s), "--out", str(path)]
+            if s is not None:
+                identity += ["--seed", str(s)]
+            identity.append("--no-progress")
+            argv = identity + (backend_opts if run.backend else [])
+            done = (path,) if run.output == "file" else (path / run.done_file,)
+            after = tuple(record_of(t[1:], s) for t in run.command if t.startswith("@") and t != CACHE)
+            steps.append(
+                Step(
+                    "train",
+                    f"{run.command[0]} {path.name}",
+                    tuple(argv),
+                    tuple(identity),
+                    path,
+                    done,
+                    record_of(run.name, s),
+                    base(run) / RECORDS / f"{path.name}.log",
+                    run.resumable,
+                    run.quick_s,
+                    run.home or exp.name,
+                    after,
+                )
+            )
+    for ev in spec.evaluations:
+        run = _run_by_name(spec, ev.run)
+        for s in seeds if run.seeded else (None,):
+            path = paths[(run.name, s)]
+            argv = (ev.command[0], str(path), *resolve(ev.command[1:], s), "--no-progress")
+            rid = f"{ev.command[0]}-{path.name}-{_digest(argv)}"
+            steps.append(
+                Step(
+                    "evaluate",
+                    f"{ev.command[0]} {path.name}",
+                    argv,
+                    argv,
+                    path,
+                    tuple(path / f for f in ev.outputs),
+                    base(run) / RECORDS / f"{rid}.json",
+                    base(run) / RECORDS / f"{rid}.log",
+                    False,
+                    ev.quick_s,
+                    exp.name,
+                    (record_of(run.name, s),),
+                )
+            )
+    own = root / exp.name / preset / RECORDS
+    for cmp in spec.compares:
+        for s in seeds:
+            out = report_dir / f"seed{s}" / cmp.name if cmp.name else report_dir / f"seed{s}"
+            runs = [str(paths[(r, s if _run_by_name(spec, r).seeded else None)]) for r in cmp.runs]
+            argv = ("compare", *runs, "--out", str(out), *resolve(cmp.options, s), "--no-progress")
+            rid = f"compare-{cmp.name or 'report'}-seed{s}-{_digest(argv)}"
+            deps = {str(record_of(r, s)) for r in cmp.runs}
+            evals = [st.record for st in steps if st.kind == "evaluate" and str(st.path) in runs]
+            steps.append(
+                Step(
+                    "report",
+                    f"compare {out.relative_to(report_dir)}",
+                    argv,
+                    argv,
+                    out,
+                    (out / cmp.done_file,),
+                    own / f"{rid}.json",
+                    own / f"{rid}.log",
+                    False,
+                    cmp.quick_s,
+                    exp.name,
+                    tuple(sorted(map(Path, deps))) + tuple(evals),
+                )
+            )
+    return Plan(exp, preset, seeds, spec, tuple(steps), root, report_dir, tuple(paths.items()))
+
+
+def _digest(argv: Sequence[str]) -> str:
+    return hashlib.sha256("\0".join(argv).encode()).hexdigest()[:10]
+
+
+# ------------------------------------------------------------------------------------------ status
+def read_record(step: Step) -> dict | None:
+    try:
+        return json.loads(step.record.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def is_done(step: Step) -> bool:
+    """The step finished with this command and its outputs are there.
+
+    Raises:
+        UsageError: a training folder holds a finished run of a *different* command.
+    """
+    rec = read_record(step)
+    if rec is None:
+        return False
+    if list(rec.get("identity", [])) != list(step.identity):
+        if step.kind == "train":
+            raise UsageError(
+                f"run folder {str(step.path)!r} was made by another command ({' '.join(rec.get('identity', []))}); "
+                f"remove it and {str(step.record)!r} to train it with this experiment's command."
+            )
+        return False
+    if not all(p.exists() for p in step.done_files):
+        return False
+    mtime = step.record.stat().st_mtime_ns
+    return all(dep.exists() and dep.stat().st_mtime_ns <= mtime for dep in step.after)
+
+
+def check_commands(p: Plan) -> None:
+    """Parse every step's command with the real ``smoothpolicy`` parser; build each VERONICA config.
+
+    Raises:
+        UsageError: a command does not parse or its configuration is invalid (a registry bug).
+    """
+    from smoothpolicy import cli
+
+    parser = cli.build_parser()
+    for step in p.steps:
+        argv = list(step.argv) + (["--resume"] if step.resumable else [])
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:
+            raise UsageError(
+                f"step {step.name!r}: `{step.command}` does not parse (exit {exc.code})."
+            ) from None
+        if argv[:2] in (["train", "veronica"], ["train", "bc"]):
+            from smoothpolicy.algorithms import veronica
+
+            overrides = {k[4:]: v for k, v in vars(args).items() if k.startswith("cfg_")}
+            veronica.preset(args.task, args.preset, algorithm=argv[1], **overrides)
+
+
+# ------------------------------------------------------------------------------------------ machine
+def machine() -> dict[str, object]:
+    """Where this ran: platform, CPU model and count, Python, smoothpolicy version, load average."""
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        load = [round(v, 2) for v in os.getloadavg()]
+    except OSError:  # pragma: no cover - not on every platform
+        load = []
+    return {
+        "platform": platform.platform(),
+        "cpu": cpu,
+        "cpu_count": os.cpu_count(),
+        "python": platform.python_version(),
+        "smoothpolicy": __version__,
+        "load_average": load,
+    }
+
+
+def _fmt_s(seconds: float) -> str:
+    seconds = round(seconds)
+    if seconds < 60:
+        return f"{seconds} s"
+    if seconds < 3600:
+        return f"{seconds // 60} min {seconds % 60:02d} s"
+    return f"{seconds // 3600} h {(seconds % 3600) // 60:02d} min"
+
+
+# ------------------------------------------------------------------------------------------ dry run
+def describe(p: Plan) -> str:
+    """The dry-run listing: every step, whether it is done, and its command."""
+    lines = [
+        f"{p.experiment.name} ({p.experiment.paper}), preset {p.preset}, seeds {','.join(map(str, p.seeds))}:"
+    ]
+    todo = 0.0
+    for i, step in enumerate(p.steps, 1):
+        if is_done(step):
+            state = "done"
+        else:
+            todo += step.estimate_s
+            state = "resume" if step.resumable and (step.path / "checkpoint.pt").exists() else "to run"
+        lines.append(f"  [{i}/{len(p.steps)}] {step.kind:8s} {state:7s} {step.command}")
+    lines.append(f"  report: {p.report_dir / 'report.md'}")
+    if p.preset == "quick":
+        lines.append(f"  estimated time of the steps to run: {_fmt_s(todo)} on a 2-core machine")
+    return "\n".join(lines)
+
+
+def list_experiments() -> str:
+    """``--list``: name, paper artefact, description, estimated time of the quick preset (default seeds)."""
+    lines = []
+    for exp in EXPERIMENTS.values():
+        spec = exp.spec("quick")
+        p = plan(exp.name, "quick")
+        total = sum(s.estimate_s for s in p.steps)
+        own = sum(s.estimate_s for s in p.steps if s.home == exp.name)
+        shared = f", {_fmt_s(total - own)} of it shared with other experiments" if total > own else ""
+        seeds = ",".join(map(str, spec.default_seeds))
+        lines.append(
+            f"{exp.name:20s} {exp.paper}: {exp.description}. "
+            f"quick (seeds {seeds}): ~{_fmt_s(total)} on 2 cores{shared}."
+        )
+    return "\n".join(lines)
+
+
+# -------------------------------------------------------------------------------------------- execute
+def _prepare(step: Step) -> list[str]:
+    """The arguments to run now: ``--resume`` for an interrupted resumable run, else an empty start."""
+    argv = list(step.argv)
+    if step.kind != "train" or not step.path.is_dir():
+        return argv
+    if step.resumable and (step.path / "checkpoint.pt").exists():
+        return [*argv, "--resume"]
+    if any(step.path.iterdir()):  # started but nothing to resume from: the run starts again
+        shutil.rmtree(step.path)
+    return argv
+
+
+def _run_child(argv: Sequence[str], log: Path) -> int:
+    """Run ``python -m smoothpolicy ARGV`` with output to ``log``; on Ctrl-C wait for the child to save."""
+    env = dict(os.environ)
+    env.setdefault("OMP_NUM_THREADS", "1")
+    env["PYTHONUNBUFFERED"] = "1"
+    log.parent.mkdir(parents=True, exist_ok=True)
+    with open(log, "ab") as fh:
+        fh.write(f"\n$ smoothpolicy {' '.join(argv)}\n".encode())
+        fh.flush()
+        child = subprocess.Popen(
+            [sys.executable, "-m", "smoothpolicy", *argv],
+            stdout=fh,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env=env,
+        )
+        interrupted = False
+        while True:
+            try:
+                rc = child.wait()
+                break
+            except KeyboardInterrupt:  # the child got SIGINT too and is saving; let it finish
+                interrupted = True
+    if interrupted:
+        raise KeyboardInterrupt
+    return rc
+
+
+def _tail(path: Path, lines: int = 15) -> str:
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+    except OSError:
+        return ""
+
+
+def execute(
+    p: Plan,
+    *,
+    command: str,
+    echo: Callable[[str], None] = lambda s: print(s, flush=True),
+) -> int:
+    """Run the steps that are not done, one line per step, then write the report page.
+
+    Args:
+        command: the ``smoothpolicy reproduce ...`` command line, for the report.
+
+    Returns:
+        0, the failing step's exit code, or 130 after Ctrl-C (finished steps keep their records).
+    """
+    from smoothpolicy.reproduce.summary import write_summary
+
+    check_commands(p)
+    info = machine()
+    t0 = time.perf_counter()
+    n = len(p.steps)
+    for i, step in enumerate(p.steps, 1):
+        tag = f"[{i}/{n}] {step.name}"
+        if is_done(step):
+            echo(f"{tag}: done already, skipped")
+            continue
+        argv = _prepare(step)
+        resumed = " (resuming)" if "--resume" in argv else ""
+        echo(f"{tag}: running{resumed}, log {step.log}")
+        started = _dt.datetime.now().astimezone().isoformat(timespec="seconds")
+        ts = time.perf_counter()
+        try:
+            rc = _run_child(argv, step.log)
+        except KeyboardInterrupt:
+            echo(
+                f"{tag}: interrupted after {_fmt_s(time.perf_counter() - ts)}; finished steps are kept, "
+                "rerun the same command to continue."
+            )
+            return 130
+        wall = time.perf_counter() - ts
+        if rc != 0:
+            echo(
+                f"{tag}: failed with exit code {rc} after {_fmt_s(wall)}; last lines of {step.log}:\n{_tail(step.log)}"
+            )
+            return rc if rc in (2, 130) else 1
+        missing = [str(f) for f in step.done_files if not f.exists()]
+        if missing:
+            echo(f"{tag}: finished but did not write {', '.join(missing)}; see {step.log}.")
+            return 1
+        atomic_write_json(
+            step.record,
+            {
+                "identity": list(step.identity),
+                "argv": argv,
+                "command": step.command,
+                "started": started,
+                "wall_s": wall,
+                "resumed": bool(resumed),
+                "machine": info,
+                "experiment": p.experiment.name,
+            },
+        )
+        echo(f"{tag}: done in {_fmt_s(wall)} (elapsed {_fmt_s(time.perf_counter() - t0)})")
+    report = write_summary(p, command=command, machine=info)
+    echo(f"report: {report} (elapsed {_fmt_s(time.perf_counter() - t0)})")
+    return 0
+
+
+__all__ = [
+    "Plan",
+    "Step",
+    "check_commands",
+    "check_preset",
+    "describe",
+    "execute",
+    "get_experiment",
+    "is_done",
+    "list_experiments",
+    "machine",
+    "parse_seeds",
+    "plan",
+]

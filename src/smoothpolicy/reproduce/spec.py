@@ -1,0 +1,220 @@
+"""What an experiment is, as data: runs, their evaluations, the report (frozen dataclasses).
+
+An experiment's preset (``quick``, ``paper``) is an :class:`ExperimentSpec`; the registry
+(:mod:`smoothpolicy.reproduce.registry`) builds one per preset. Commands are the ``smoothpolicy``
+sub-command arguments (without ``smoothpolicy`` itself, ``--out``, ``--seed`` and ``--no-progress``, which
+the runner adds). A token ``@NAME`` in a command stands for the path of the run ``NAME`` (of the same seed
+when both are seeded), so a command can read another run's output (``--demos @hopper-demos``,
+``--match-samples @kuka3-sar``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+
+@dataclass(frozen=True)
+class Run:
+    """One training (or data-producing) command.
+
+    Attributes:
+        name: folder name (``<name>-seed<S>`` per seed when ``seeded``; a file name such as
+            ``hopper-demos.npz`` when ``output == "file"``).
+        command: ``smoothpolicy`` arguments, e.g. ``("train", "veronica", "--task", "kuka3-reach", ...)``.
+        label: how tables and captions name it (e.g. ``SAR``).
+        seeded: one run per ``--seeds`` entry (``--seed S`` added); else one run with the command's own seed.
+        output: ``folder`` (a run folder, ``--out``) or ``file`` (``--out`` is a file).
+        done_file: a file inside the folder that a finished run has (checked with the step's record).
+        resumable: the command takes ``--resume`` and continues from ``checkpoint.pt``.
+        backend: the command takes ``--backend``/``--address`` (trajectory optimization on Ray).
+        home: the experiment whose folder holds the run; ``None`` = this experiment. A run shared by
+            several experiments is trained once (the same command, checked by a test).
+        quick_s: estimated wall time of the ``quick`` preset on the 2-core VM (seconds; for ``--list``).
+    """
+
+    name: str
+    command: tuple[str, ...]
+    label: str
+    seeded: bool = True
+    output: Literal["folder", "file"] = "folder"
+    done_file: str = "policy.pt"
+    resumable: bool = True
+    backend: bool = False
+    home: str | None = None
+    quick_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """A command run on a finished run folder (the folder is its first positional argument).
+
+    Attributes:
+        run: the :class:`Run` name it evaluates (each seed of a seeded run).
+        command: ``smoothpolicy`` arguments before the folder is inserted, e.g. ``("evaluate", "--episodes",
+            "100", ...)``; the folder goes right after the sub-command.
+        outputs: files it writes into the run folder (all present = done, with the step's record).
+        quick_s: estimated wall time of the ``quick`` preset (seconds).
+    """
+
+    run: str
+    command: tuple[str, ...]
+    outputs: tuple[str, ...]
+    quick_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class Compare:
+    """One ``smoothpolicy compare`` call per seed, writing ``reports/<experiment>/<preset>/seed<S>/<name>``.
+
+    Attributes:
+        name: sub-folder of the seed's report folder (``""``: the seed folder itself).
+        runs: run names, in column order (all of one task).
+        options: further ``compare`` options (``--episodes``, ``--also``, ``--title``, ...).
+        done_file: the file a finished call has written, relative to its folder (``free/report.md`` where
+            ``compare`` writes one report per grasp mode).
+        quick_s: estimated wall time (seconds; evaluations are reused, so mostly figures).
+    """
+
+    name: str
+    runs: tuple[str, ...]
+    options: tuple[str, ...] = ()
+    done_file: str = "report.md"
+    quick_s: float = 10.0
+
+
+# ----------------------------------------------------------------------------------- report tables
+@dataclass(frozen=True)
+class TaskErrorTable:
+    """Task error (m), mean ± std per disturbance (rows) and run (columns), VERONICA Table 1 layout.
+
+    Attributes:
+        runs: run names (columns).
+        disturbances: row labels (``none``, ``sensor:0.01``, ...).
+        paper: ``(column title, {disturbance: "mean ± std"})`` columns of the paper beside ours.
+        mode: grasp mode of the evaluation files (``free`` or ``holding``).
+    """
+
+    runs: tuple[str, ...]
+    disturbances: tuple[str, ...]
+    paper: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = ()
+    mode: str = "free"
+
+
+@dataclass(frozen=True)
+class MedianErrorTable:
+    """Median task error (m) of one disturbance for each run, with the paper's row beside.
+
+    Attributes:
+        runs: run names (columns).
+        columns: column titles (e.g. ``M = 3``), one per run.
+        disturbance: the evaluation used.
+        paper: the paper's values, one per column (``""`` where it has none).
+    """
+
+    runs: tuple[str, ...]
+    columns: tuple[str, ...]
+    disturbance: str = "none"
+    paper: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class CostTable:
+    """Median and 95th-percentile episode cost and unstable roll-outs per run (undisturbed by default)."""
+
+    runs: tuple[str, ...]
+    disturbance: str = "none"
+
+
+@dataclass(frozen=True)
+class ModeTable:
+    """Pick-and-place: task error per grasp mode, from the TO-model check (``eval-model.json``) and from
+    the MuJoCo evaluations of each mode (``eval-<slug>.json``, ``eval-holding-<slug>.json``) where present."""
+
+    run: str
+    disturbances: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class ImitationTable:
+    """SPaCIL Tables 1 and 2: return and J of expert, demonstrations, GAIL and SPaCIL per environment.
+
+    Attributes:
+        envs: ``(env label, expert run, demos run, gail run, spacil run)`` per environment.
+        paper_return: ``{env label: (expert, gail, spacil)}`` strings from the paper (``""`` = not given).
+        paper_j: the same for J.
+    """
+
+    envs: tuple[tuple[str, str, str, str, str], ...]
+    paper_return: tuple[tuple[str, tuple[str, str, str]], ...] = ()
+    paper_j: tuple[tuple[str, tuple[str, str, str]], ...] = ()
+
+
+@dataclass(frozen=True)
+class PerturbTable:
+    """SPaCIL Table 4: return and J per parameter-noise level of each environment's SPaCIL run.
+
+    Attributes:
+        envs: ``(env label, run name)``.
+        paper: ``{env label: {noise level: (return, J)}}`` strings from the paper.
+    """
+
+    envs: tuple[tuple[str, str], ...]
+    paper: tuple[tuple[str, tuple[tuple[str, tuple[str, str]], ...]], ...] = ()
+
+
+Table = TaskErrorTable | MedianErrorTable | CostTable | ModeTable | ImitationTable | PerturbTable
+
+
+@dataclass(frozen=True)
+class Figure:
+    """A PNG copied into the report folder and shown on its page.
+
+    Attributes:
+        caption: caption on the page.
+        source: ``compare:<compare name>/<file>`` (from the seed's compare folder) or ``run:<run name>/<file>``;
+            ``{seed}`` in the file name is the seed.
+    """
+
+    caption: str
+    source: str
+
+
+@dataclass(frozen=True)
+class ExperimentSpec:
+    """One experiment at one preset: everything it runs and what its report shows.
+
+    Attributes:
+        runs: training commands, in the order they run (a run's inputs come before it).
+        evaluations: commands on finished runs.
+        compares: ``smoothpolicy compare`` calls (one per seed each).
+        tables: the report page's tables (ours beside the paper's numbers).
+        figures: the report page's figures.
+        default_seeds: seeds when ``--seeds`` is not given.
+        notes: sentences for the report page (budget, what the paper gives, deviations).
+    """
+
+    runs: tuple[Run, ...]
+    evaluations: tuple[Evaluation, ...] = ()
+    compares: tuple[Compare, ...] = ()
+    tables: tuple[Table, ...] = ()
+    figures: tuple[Figure, ...] = ()
+    default_seeds: tuple[int, ...] = (0,)
+    notes: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A registry entry: a name, a one-line description, the paper artefact, and one spec per preset."""
+
+    name: str
+    description: str
+    paper: str
+    presets: tuple[tuple[str, ExperimentSpec], ...] = field(default=())
+
+    def spec(self, preset: str) -> ExperimentSpec:
+        return dict(self.presets)[preset]
+
+    @property
+    def preset_names(self) -> tuple[str, ...]:
+        return tuple(name for name, _ in self.presets)

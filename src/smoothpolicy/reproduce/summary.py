@@ -1,0 +1,383 @@
+"""The report page of a reproduction: ``reports/<experiment>/<preset>/report.md``.
+
+Reads only what the steps wrote (evaluation JSON files, ``eval-model.json``, ``eval-final.json``,
+``eval-perturb.json``, demonstration files, the ``compare`` reports' PNGs and the step records) and puts
+our numbers beside the paper's. Several seeds are pooled: task errors and costs over all seeds' episodes,
+imitation returns and J as mean ± std over seeds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from smoothpolicy.reproduce.spec import (
+    CostTable,
+    ImitationTable,
+    MedianErrorTable,
+    ModeTable,
+    PerturbTable,
+    Table,
+    TaskErrorTable,
+)
+from smoothpolicy.runio import atomic_write_bytes
+
+MISSING = "–"
+
+
+def _sci(v: float | None) -> str:
+    from smoothpolicy.reporting import sci
+
+    return MISSING if v is None or not math.isfinite(v) else sci(v)
+
+
+def _row_name(label: str) -> str:
+    from smoothpolicy.reporting import row_name
+
+    return row_name(label)
+
+
+def _read(path: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _eval_file(run_dir: Path, label: str, mode: str = "free") -> Path:
+    prefix = "" if mode == "free" else f"{mode}-"
+    return run_dir / f"eval-{prefix}{label.replace(':', '_')}.json"
+
+
+class _Ctx:
+    def __init__(self, plan) -> None:
+        self.plan = plan
+
+    def dirs(self, run: str) -> list[Path]:
+        return [self.plan.run_path(run, s) for s in self.plan.seeds_of(run)]
+
+    def label(self, run: str) -> str:
+        from smoothpolicy.reproduce.runner import _run_by_name
+
+        return _run_by_name(self.plan.spec, run).label
+
+    def episodes(self, run: str, label: str, mode: str = "free") -> dict[str, list] | None:
+        """Per-episode lists pooled over the run's seeds (``None`` if any seed lacks the file)."""
+        pooled: dict[str, list] = {"task_error": [], "cost": [], "stable": []}
+        for d in self.dirs(run):
+            rec = _read(_eval_file(d, label, mode))
+            if rec is None:
+                return None
+            for key in pooled:
+                pooled[key] += list(rec["episodes"][key])
+        return pooled
+
+
+def _task_error_table(t: TaskErrorTable, ctx: _Ctx) -> str:
+    from smoothpolicy.evaluation.stats import error_summary
+
+    cols = [ctx.label(r) for r in t.runs] + [c for c, _ in t.paper]
+    mean_rows = ["| Disturbance | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+    med_rows = [
+        "| Disturbance | " + " | ".join(ctx.label(r) for r in t.runs) + " |",
+        "|---|" + "---|" * len(t.runs),
+    ]
+    for d in t.disturbances:
+        cells, meds = [], []
+        for r in t.runs:
+            ep = ctx.episodes(r, d, t.mode)
+            if ep is None:
+                cells.append(MISSING)
+                meds.append(MISSING)
+                continue
+            s = error_summary(ep["task_error"])
+            miss = f" ({s['task_error_missing']} diverged)" if s["task_error_missing"] else ""
+            cells.append(f"{_sci(s['task_error_mean'])} ± {_sci(s['task_error_std'])}{miss}")
+            meds.append(_sci(s["task_error_median"]))
+        cells += [dict(vals).get(d, MISSING) for _, vals in t.paper]
+        mean_rows.append(f"| {_row_name(d)} | " + " | ".join(cells) + " |")
+        med_rows.append(f"| {_row_name(d)} | " + " | ".join(meds) + " |")
+    mode = "" if t.mode == "free" else f", {t.mode} mode"
+    return "\n".join(
+        [
+            f"Task error (m), mean ± std over the episodes{_pooled(ctx, t.runs)}{mode} (VERONICA Table 1 layout):",
+            "",
+            *mean_rows,
+            "",
+            "Median task error (m):",
+            "",
+            *med_rows,
+        ]
+    )
+
+
+def _pooled(ctx: _Ctx, runs) -> str:
+    n = max(len(ctx.plan.seeds_of(r)) for r in runs)
+    return f", pooled over {n} seeds" if n > 1 else ""
+
+
+def _cost_table(t: CostTable, ctx: _Ctx) -> str:
+    from smoothpolicy.evaluation.stats import as_costs, cost_percentiles
+
+    rows = ["| run | median cost | 95th-percentile cost | unstable roll-outs |", "|---|---|---|---|"]
+    for r in t.runs:
+        ep = ctx.episodes(r, t.disturbance)
+        if ep is None:
+            rows.append(f"| {ctx.label(r)} | {MISSING} | {MISSING} | {MISSING} |")
+            continue
+        c = as_costs(ep["cost"])
+        p50, p95 = cost_percentiles(c, [50, 95])
+        unstable = sum(not s for s in ep["stable"])
+        rows.append(f"| {ctx.label(r)} | {_sci(p50)} | {_sci(p95)} | {unstable}/{len(ep['stable'])} |")
+    return "\n".join(
+        [
+            f"Episode cost, {_row_name(t.disturbance).lower()} (stability: cost ≤ 2 × the TO "
+            "baseline's largest; docs/EVALUATION.md):",
+            "",
+            *rows,
+        ]
+    )
+
+
+def _median_table(t: MedianErrorTable, ctx: _Ctx) -> str:
+    from smoothpolicy.evaluation.stats import error_summary
+
+    ours = []
+    for r in t.runs:
+        ep = ctx.episodes(r, t.disturbance)
+        ours.append(MISSING if ep is None else _sci(error_summary(ep["task_error"])["task_error_median"]))
+    label = ctx.label(t.runs[0])
+    rows = [
+        "| | " + " | ".join(t.columns) + " |",
+        "|---|" + "---|" * len(t.columns),
+        f"| ours ({label}) | " + " | ".join(ours) + " |",
+    ]
+    if t.paper:
+        rows.append(f"| paper ({label}) | " + " | ".join(v or MISSING for v in t.paper) + " |")
+    return "\n".join(
+        [f"Median task error (m), {_row_name(t.disturbance).lower()}{_pooled(ctx, t.runs)}:", "", *rows]
+    )
+
+
+def _mode_table(t: ModeTable, ctx: _Ctx) -> str:
+    rows = [
+        "| mode | TO model: median / mean ± std (m) | "
+        + " | ".join(f"MuJoCo {_row_name(d)}: mean ± std (m)" for d in t.disturbances)
+        + " |",
+        "|---|---|" + "---|" * len(t.disturbances),
+    ]
+    from smoothpolicy.evaluation.stats import error_summary
+
+    for mode in ("free", "holding"):
+        model = []
+        for d in ctx.dirs(t.run):
+            m = (_read(d / "eval-model.json") or {}).get("modes", {}).get(mode)
+            if m:
+                model += [e for e in m["task_error"] if e is not None]
+        if model:
+            s = error_summary(model)
+            cell0 = (
+                f"{_sci(s['task_error_median'])} / {_sci(s['task_error_mean'])} ± {_sci(s['task_error_std'])}"
+            )
+        else:
+            cell0 = MISSING
+        cells = []
+        for d in t.disturbances:
+            ep = ctx.episodes(t.run, d, mode)
+            if ep is None:
+                cells.append("not evaluated")
+            else:
+                s = error_summary(ep["task_error"])
+                cells.append(f"{_sci(s['task_error_mean'])} ± {_sci(s['task_error_std'])}")
+        rows.append(f"| {mode} | {cell0} | " + " | ".join(cells) + " |")
+    return "\n".join(
+        ["Task error per grasp mode (the same initial states and goals in both modes):", "", *rows]
+    )
+
+
+def _mean_std(values: list[float], per_episode_std: float | None = None) -> str:
+    if not values:
+        return MISSING
+    if len(values) == 1:
+        return f"{values[0]:.2f}" + ("" if per_episode_std is None else f" ± {per_episode_std:.2f}")
+    return f"{np.mean(values):.2f} ± {np.std(values):.2f}"
+
+
+def _j(values: list[float]) -> str:
+    if not values:
+        return MISSING
+    if len(values) == 1:
+        return f"{values[0]:.4g}"
+    return f"{np.mean(values):.4g} ± {np.std(values):.2g}"
+
+
+def _imitation_table(t: ImitationTable, ctx: _Ctx) -> str:
+    ret, jj = dict(t.paper_return), dict(t.paper_j)
+    rows = ["| env | | return (ours) | return (paper) | J (ours) | J (paper) |", "|---|---|---|---|---|---|"]
+    for env, expert, demos, gail, spacil in t.envs:
+        pr, pj = ret.get(env, ("", "", "")), jj.get(env, ("", "", ""))
+        ex = _read(ctx.dirs(expert)[0] / "eval-perturb.json")
+        row0 = (ex or {}).get("rows", [{}])[0]
+        rows.append(
+            f"| {env} | Expert | {_mean_std([row0['return_mean']], row0['return_std']) if row0 else MISSING} "
+            f"| {pr[0] or MISSING} | {_j([row0['J']]) if row0 else MISSING} | {pj[0] or MISSING} |"
+        )
+        demo_cell = MISSING
+        path = ctx.dirs(demos)[0]
+        if path.is_file():
+            from smoothpolicy.datasets import DemonstrationDataset
+
+            dd = DemonstrationDataset.load(path)
+            demo_cell = f"{dd.returns.mean():.2f} ± {dd.returns.std():.2f} ({dd.num_episodes} episodes)"
+        rows.append(f"| {env} | Demonstrations | {demo_cell} | {MISSING} | {MISSING} | {MISSING} |")
+        for k, (name, run) in enumerate((("GAIL", gail), ("SPaCIL", spacil)), 1):
+            recs = [r for r in (_read(d / "eval-final.json") for d in ctx.dirs(run)) if r]
+            rs = [r["return_mean"] for r in recs]
+            std = recs[0].get("return_std") if len(recs) == 1 else None
+            rows.append(
+                f"| {env} | {name} | {_mean_std(rs, std)} | {pr[k] or MISSING} | {_j([r['J'] for r in recs])} "
+                f"| {pj[k] or MISSING} |"
+            )
+    n = len(ctx.plan.seeds)
+    how = "mean ± std over episodes (one seed)" if n == 1 else f"mean ± std over {n} seeds"
+    return "\n".join(
+        [
+            f"Average return and smoothness J (SPaCIL Tables 1 and 2); ours: {how}; '–': "
+            "not given (paper) or not run.",
+            "",
+            *rows,
+        ]
+    )
+
+
+def _perturb_table(t: PerturbTable, ctx: _Ctx) -> str:
+    paper = {env: dict(levels) for env, levels in t.paper}
+    out = []
+    for env, run in t.envs:
+        rows = [
+            "| noise std | return (ours) | return (paper) | J (ours) | J (paper) |",
+            "|---|---|---|---|---|",
+        ]
+        recs = [r for r in (_read(d / "eval-perturb.json") for d in ctx.dirs(run)) if r]
+        levels: dict[str, list[dict]] = {}
+        for rec in recs:
+            for row in rec["rows"]:
+                levels.setdefault(f"{row['noise_std']:g}", []).append(row)
+        for lvl in sorted(set(levels) | set(paper.get(env, {})), key=float):
+            ours = levels.get(lvl, [])
+            std = ours[0]["return_std"] if len(ours) == 1 else None
+            g, j = paper.get(env, {}).get(lvl, (MISSING, MISSING))
+            rows.append(
+                f"| {lvl} | {_mean_std([r['return_mean'] for r in ours], std)} | {g} | "
+                f"{_j([r['J'] for r in ours])} | {j} |"
+            )
+        out += [f"**{env}** (SPaCIL run; SPaCIL Table 4 beside):", "", *rows, ""]
+    return "\n".join(out).rstrip()
+
+
+_RENDER = {
+    TaskErrorTable: _task_error_table,
+    CostTable: _cost_table,
+    MedianErrorTable: _median_table,
+    ModeTable: _mode_table,
+    ImitationTable: _imitation_table,
+    PerturbTable: _perturb_table,
+}
+
+
+def render_table(table: Table, plan) -> str:
+    return _RENDER[type(table)](table, _Ctx(plan))
+
+
+def _figure(source: str, plan, out: Path) -> list[tuple[str, Path]]:
+    """Copy a figure into the report folder; ``(seed tag, copied path)`` per seed where it exists."""
+    kind, _, rest = source.partition(":")
+    name, _, file_pattern = rest.rpartition("/")
+    found = []
+    for s in plan.seeds:
+        file = file_pattern.format(seed=s)
+        if kind == "compare":
+            src = plan.report_dir / f"seed{s}" / name / file
+        else:
+            from smoothpolicy.reproduce.runner import _run_by_name
+
+            run = _run_by_name(plan.spec, name)
+            src = plan.run_path(name, s if run.seeded else None) / file
+        if not src.is_file():
+            continue
+        if kind == "compare":  # already inside the report folder
+            found.append((f"seed {s}", src))
+        else:
+            dst = out / f"{Path(file).stem}-seed{s}{Path(file).suffix}"
+            shutil.copyfile(src, dst)
+            found.append((f"seed {s}", dst))
+    return found
+
+
+def write_summary(plan, *, command: str, machine: dict[str, Any]) -> Path:
+    """Write ``plan.report_dir/report.md`` (tables beside the paper, figures, steps with wall times)."""
+    from smoothpolicy.reproduce.runner import _fmt_s, read_record
+
+    out = plan.report_dir
+    out.mkdir(parents=True, exist_ok=True)
+    exp, spec = plan.experiment, plan.spec
+    lines = [
+        f"# {exp.paper}: `{exp.name}`, preset `{plan.preset}`",
+        "",
+        f"{exp.description[0].upper()}{exp.description[1:]}.",
+        "",
+        f"Command: `{command}`  ",
+        f"Machine: {machine.get('platform')}, {machine.get('cpu') or 'CPU'}, {machine.get('cpu_count')} CPUs "
+        f"(load average at start {', '.join(map(str, machine.get('load_average') or [])) or 'n/a'}), "
+        f"Python {machine.get('python')}, smoothpolicy {machine.get('smoothpolicy')}.  ",
+        f"Seeds: {', '.join(map(str, plan.seeds))}. Runs under `{plan.runs_root}`; "
+        "each step's command, log and record are listed at the end.",
+        "",
+    ]
+    for note in spec.notes:
+        lines += [note, ""]
+    lines += ["## Results", ""]
+    for table in spec.tables:
+        lines += [render_table(table, plan), ""]
+    if spec.figures:
+        lines += ["## Figures", ""]
+        for fig in spec.figures:
+            for tag, path in _figure(fig.source, plan, out):
+                rel = path.relative_to(out)
+                lines += [f"{fig.caption} ({tag}):", "", f"![{fig.caption}]({rel.as_posix()})", ""]
+    if spec.compares:
+        links = [
+            f"[seed {s}](seed{s}/{c.name + '/' if c.name else ''}report.md)"
+            for c in spec.compares
+            for s in plan.seeds
+        ]
+        lines += [f"Full `compare` reports (stability, smoothness, all figures): {', '.join(links)}.", ""]
+    lines += ["## Steps", "", "| step | command | wall time | started |", "|---|---|---|---|"]
+    total = 0.0
+    for step in plan.steps:
+        rec = read_record(step) or {}
+        wall = rec.get("wall_s")
+        total += wall or 0.0
+        note = " (resumed)" if rec.get("resumed") else ""
+        when = rec.get("started", MISSING)
+        lines.append(
+            f"| {step.name} | `{step.command}` | "
+            f"{_fmt_s(wall) + note if wall is not None else MISSING} | {when} |"
+        )
+    lines += [
+        "",
+        f"Sum of the steps' wall times: {_fmt_s(total)} (a step shared with another experiment "
+        "counts where it ran).",
+        "",
+    ]
+    report = out / "report.md"
+    atomic_write_bytes(report, "\n".join(lines).encode())
+    return report
+
+
+__all__ = ["render_table", "write_summary"]

@@ -1,0 +1,178 @@
+"""`smoothpolicy reproduce`: every experiment plans into commands the real parser accepts, shared runs
+have one command, a tiny cart-pole reproduction runs end to end, and a rerun skips what is done."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from smoothpolicy import cli
+from smoothpolicy.reproduce import EXPERIMENTS, check_commands, describe, is_done, plan
+from smoothpolicy.reproduce.registry import DISTURBANCES, _slug, robustness_eval
+from smoothpolicy.runio import UsageError
+
+PRESETS = [(name, p) for name, exp in EXPERIMENTS.items() for p in exp.preset_names]
+
+
+@pytest.mark.parametrize(("name", "preset"), PRESETS)
+def test_every_experiment_plans_and_its_commands_parse(name, preset, tmp_path):
+    p = plan(name, preset, runs_root=tmp_path / "runs", reports_root=tmp_path / "reports")
+    check_commands(p)  # the real argparse parser (with --resume where it applies) + VERONICA configs
+    assert p.steps and {s.kind for s in p.steps} >= {"train"}
+    assert len({s.record for s in p.steps}) == len(p.steps)
+    listing = describe(p)
+    assert all(step.command in listing for step in p.steps)
+    assert " done " not in listing  # nothing has run
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "reports").exists()  # planning writes nothing
+
+
+def test_expected_runs():
+    assert "veronica-hopper" not in EXPERIMENTS
+    t1 = plan("veronica-table1", "quick")
+    trains = [s for s in t1.steps if s.kind == "train"]
+    assert [s.argv[s.argv.index("--reg") + 1] for s in trains] == ["none", "gaussian", "ar", "sar"]
+    assert all("--preset" in s.argv and s.argv[s.argv.index("--preset") + 1] == "quick" for s in trains)
+    evals = [s for s in t1.steps if s.kind == "evaluate"]
+    assert len(evals) == 4 and all(",".join(DISTURBANCES) in s.argv for s in evals)
+    assert [s.kind for s in t1.steps][-1] == "report"
+
+    two = plan("veronica-table1", "paper", seeds=(0, 1))
+    assert sum(s.kind == "train" for s in two.steps) == 8
+    assert all(s.argv[s.argv.index("--preset") + 1] == "paper" for s in two.steps if s.kind == "train")
+
+    quick_envs = {
+        s.argv[s.argv.index("--env") + 1] for s in plan("spacil-table1", "quick").steps if "--env" in s.argv
+    }
+    assert quick_envs == {"Reacher-v5", "Hopper-v5"}
+    paper = plan("spacil-table1", "paper")
+    assert paper.seeds == (0, 1, 2, 3, 4)
+    assert {s.argv[s.argv.index("--env") + 1] for s in paper.steps if "--env" in s.argv} == {
+        f"{e}-v5" for e in ("Reacher", "Hopper", "Walker2d", "HalfCheetah", "Ant")
+    }
+    eps = plan("veronica-eps", "quick")
+    assert [s.argv[s.argv.index("--eps") + 1] for s in eps.steps if "--eps" in s.argv] == [
+        "0.01",
+        "0.025",
+        "0.05",
+    ]
+    ppo = next(s for s in plan("veronica-ppo", "quick").steps if s.argv[:2] == ("train", "ppo"))
+    assert ppo.argv[ppo.argv.index("--match-samples") + 1].endswith("veronica-table1/quick/kuka3-sar-seed0")
+    ray = plan("veronica-table2", "paper", backend="ray", address="auto")
+    assert all(
+        s.argv[-4:] == ("--backend", "ray", "--address", "auto") for s in ray.steps if s.kind == "train"
+    )
+    assert all("--backend" not in s.identity for s in ray.steps)
+
+
+def test_shared_runs_have_one_command():
+    """A run folder that several experiments name is trained by exactly one command."""
+    for preset in ("quick", "paper"):
+        seen: dict[Path, tuple[str, ...]] = {}
+        for name in EXPERIMENTS:
+            for step in plan(name, preset).steps:
+                if step.kind == "train":
+                    assert seen.setdefault(step.path, step.identity) == step.identity, step.path
+
+
+def test_evaluation_file_names_match_the_protocol():
+    from smoothpolicy.evaluation import eval_path
+    from smoothpolicy.sim.disturbances import parse_disturbance
+
+    for d in DISTURBANCES:
+        assert _slug(d) == parse_disturbance(d).slug
+    assert robustness_eval("r").outputs == tuple(eval_path("r", d).name for d in DISTURBANCES)
+
+
+def test_list_and_dry_run(tmp_path, capsys):
+    assert cli.main(["reproduce", "--list"]) == 0
+    out = capsys.readouterr().out
+    assert all(name in out for name in EXPERIMENTS) and "quick (seeds 0): ~" in out
+    args = [
+        "reproduce",
+        "veronica-table1",
+        "--dry-run",
+        "--runs",
+        str(tmp_path / "r"),
+        "--reports",
+        str(tmp_path),
+    ]
+    assert cli.main(args) == 0
+    out = capsys.readouterr().out
+    assert out.count(" to run  smoothpolicy ") == 9 and "estimated time" in out
+    assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["nope"], "experiment 'nope' is not known; accepted: veronica-table1"),
+        (
+            ["veronica-table1", "--preset", "fast"],
+            "--preset 'fast' is not a preset of veronica-table1; accepted: quick, paper",
+        ),
+        (["veronica-table1", "--seeds", "0,x"], "--seeds '0,x' must be comma-separated integers >= 0"),
+        (["veronica-table1", "--seeds", "1,1"], "--seeds '1,1' lists a seed twice"),
+        (["veronica-table1", "--backend", "slurm"], "--backend 'slurm' is not known; accepted: local, ray"),
+        ([], "name an experiment"),
+    ],
+)
+def test_bad_input_is_one_sentence_and_exit_2(argv, message, capsys):
+    assert cli.main(["reproduce", *argv, "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_a_run_of_another_command_is_refused(tmp_path):
+    p = plan("veronica-cartpole", "tiny", runs_root=tmp_path, reports_root=tmp_path)
+    step = p.steps[0]
+    step.record.parent.mkdir(parents=True)
+    step.record.write_text(json.dumps({"identity": ["train", "veronica", "--task", "kuka3-reach"]}))
+    with pytest.raises(UsageError, match="was made by another command"):
+        is_done(step)
+
+
+def test_tiny_cartpole_end_to_end_then_rerun_skips(tmp_path, capsys):
+    runs, reports = tmp_path / "runs", tmp_path / "reports"
+    argv = [
+        "reproduce",
+        "veronica-cartpole",
+        "--preset",
+        "tiny",
+        "--runs",
+        str(runs),
+        "--reports",
+        str(reports),
+    ]
+    assert cli.main(argv) == 0
+    out = capsys.readouterr().out
+    assert out.count(": running") == 3 and out.count(": done in ") == 3
+    report = reports / "veronica-cartpole" / "tiny" / "report.md"
+    text = report.read_text()
+    assert "Command: `smoothpolicy reproduce veronica-cartpole --preset tiny`" in text
+    assert "CPUs" in text and "| Undisturbed |" in text and "## Steps" in text
+    assert (report.parent / "seed0" / "torque_profiles.png").is_file()
+    assert "](seed0/torque_profiles.png)" in text
+
+    p = plan("veronica-cartpole", "tiny", runs_root=runs, reports_root=reports)
+    assert all(is_done(s) for s in p.steps)
+    watched = [s.record for s in p.steps] + [s.path / "policy.pt" for s in p.steps if s.kind == "train"]
+    watched += [f for s in p.steps if s.kind == "evaluate" for f in s.done_files]
+    before = {f: f.stat().st_mtime_ns for f in watched}
+
+    assert cli.main(argv) == 0  # rerun: every step is skipped, nothing is rewritten
+    out = capsys.readouterr().out
+    assert out.count("done already, skipped") == 3 and ": running" not in out
+    assert {f: f.stat().st_mtime_ns for f in watched} == before
+
+    # An interrupted training (no record, no final evaluation, a checkpoint) resumes; what reads it reruns.
+    # (The planning and shared-run tests above cover skipping the untouched steps of several runs.)
+    sar = next(s for s in p.steps if s.name == "train cartpole-sar-seed0")
+    sar.record.unlink()
+    (sar.path / "eval-model.json").unlink()
+    assert cli.main(argv) == 0
+    out = capsys.readouterr().out
+    assert "train cartpole-sar-seed0: running (resuming)" in out
+    assert "evaluate cartpole-sar-seed0: running" in out and "compare seed0: running" in out
+    assert "--resume" in sar.log.read_text()
