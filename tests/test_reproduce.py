@@ -176,3 +176,65 @@ def test_tiny_cartpole_end_to_end_then_rerun_skips(tmp_path, capsys):
     assert "train cartpole-sar-seed0: running (resuming)" in out
     assert "evaluate cartpole-sar-seed0: running" in out and "compare seed0: running" in out
     assert "--resume" in sar.log.read_text()
+
+
+def _write(path: Path, obj) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(obj))
+
+
+def _eval(errors, costs):
+    return {"episodes": {"task_error": errors, "cost": costs, "stable": [False] * len(errors)}}
+
+
+def test_report_tables_render_from_result_files(tmp_path):
+    """The tables of the experiments the tiny run does not reach, from hand-written result files."""
+    from smoothpolicy.reproduce.summary import render_table
+
+    root = dict(runs_root=tmp_path / "runs", reports_root=tmp_path / "reports")
+    t2 = plan("veronica-table2", "quick", seeds=(0, 1), **root)
+    for step in (s for s in t2.steps if s.kind == "train"):
+        _write(step.path / "eval-none.json", _eval([0.1, 0.2, None], [1.0, 2.0, None]))
+    median = render_table(t2.spec.tables[0], t2)
+    assert "| ours (SAR) | 1.50e-1 | 1.50e-1 | 1.50e-1 |" in median  # pooled over both seeds' episodes
+    assert "| paper (SAR) | 6.39e-2 | 1.23e-1 | 1.32e-1 |" in median and "pooled over 2 seeds" in median
+    table = render_table(t2.spec.tables[1], t2)
+    assert (
+        "| Undisturbed | 1.50e-1 ± 5.00e-2 (2 diverged) |" in table
+        and "| Sensor error (ζ = 0.01) | – |" in table
+    )
+
+    t1 = plan("veronica-table1", "quick", **root)
+    text = render_table(t1.spec.tables[0], t1)
+    assert "paper VERONICA-SAR" in text and "6.39e-2 ± 2.70e-2" in text and "2.14e-1 ± 8.26e-2" in text
+
+    pp = plan("veronica-pickplace", "quick", **root)
+    run = pp.run_path(pp.spec.runs[0].name, 0)
+    _write(
+        run / "eval-model.json",
+        {"modes": {"free": {"task_error": [0.1, 0.3]}, "holding": {"task_error": [0.2]}}},
+    )
+    _write(run / "eval-holding-none.json", _eval([0.5, 0.7], [1.0, 1.0]))
+    modes = render_table(pp.spec.tables[0], pp)
+    assert "| holding | 2.00e-1 / 2.00e-1 ± 0 | 6.00e-1 ± 1.00e-1 | not evaluated" in modes
+    assert "| free | 2.00e-1 / 2.00e-1 ± 1.00e-1 | not evaluated" in modes
+
+    sp = plan("spacil-table1", "quick", **root)
+    _write(sp.run_path("hopper-expert", None) / "eval-perturb.json",
+           {"rows": [{"noise_std": 0.0, "return_mean": 3000.0, "return_std": 5.0, "J": 3.0}]})  # fmt: skip
+    _write(
+        sp.run_path("hopper-gail", 0) / "eval-final.json",
+        {"return_mean": 2500.0, "return_std": 40.0, "J": 1.5},
+    )
+    text = render_table(sp.spec.tables[0], sp)
+    assert "| Hopper | Expert | 3000.00 ± 5.00 | 3562.04 ± 26.61 | 3 | 12.34 ± 0.089 |" in text
+    assert "| Hopper | GAIL | 2500.00 ± 40.00 | – | 1.5 | – |" in text
+    assert "| Reacher | SPaCIL | – | -4.18 ± 1.79 (Table 4) | – | 2.69e-5 ± 2.02e-5 |" in text
+
+    pt = plan("spacil-perturb", "quick", **root)
+    _write(pt.run_path("hopper-spacil", 0) / "eval-perturb.json",
+           {"rows": [{"noise_std": 0.0, "return_mean": 1000.0, "return_std": 1.0, "J": 2.0},
+                     {"noise_std": 0.1, "return_mean": 3.0, "return_std": 0.5, "J": 0.9}]})  # fmt: skip
+    text = render_table(pt.spec.tables[0], pt)
+    assert "| 0.1 | 3.00 ± 0.50 | 79.73±73.48 | 0.9 | 18.24±3.01 |" in text
+    assert "| 0.09 | – | 4.69±0.033 | – | 18.34±0.0162 |" in text
