@@ -26,7 +26,14 @@ def _urdf_limits(task):
 
 
 def test_registry_lists_the_tasks():
-    assert set(TASKS) == {"cartpole-swingup", "kuka3-reach", "kuka3-pickplace", "kuka5-reach", "kuka7-reach"}
+    assert set(TASKS) == {
+        "cartpole-swingup",
+        "hopper-hop",
+        "kuka3-reach",
+        "kuka3-pickplace",
+        "kuka5-reach",
+        "kuka7-reach",
+    }
     table = describe_tasks()
     for name in TASKS:
         assert name in table
@@ -61,7 +68,7 @@ def test_cartpole_is_underactuated_hanging_to_upright():
 
 def test_unknown_task_is_a_usage_error_naming_the_accepted_ones():
     with pytest.raises(
-        UsageError, match=r"'kuka9-reach' is not registered; accepted: cartpole-swingup, kuka3"
+        UsageError, match=r"'kuka9-reach' is not registered; accepted: cartpole-swingup, hopper-hop, kuka3"
     ):
         make_task("kuka9-reach")
 

@@ -133,7 +133,7 @@ def test_dataset_validates_its_arrays():
     [
         (
             ["--task", "kuka9-reach", "--num", "3"],
-            "--task 'kuka9-reach' is not a registered task; accepted: cartpole-swingup, kuka3-pickplace, kuka3-reach",
+            "--task 'kuka9-reach' is not a registered task; accepted: cartpole-swingup, hopper-hop, kuka3-pickplace",
         ),
         (["--task", "kuka3-reach", "--num", "0"], "--num 0 must be a positive number of trajectories"),
         (

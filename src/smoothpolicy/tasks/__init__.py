@@ -11,13 +11,17 @@ import dataclasses
 import math
 from collections.abc import Callable
 
+import numpy as np
+
 from smoothpolicy.runio import UsageError
-from smoothpolicy.tasks.base import ASSETS, Task, link_masses, rewrite_urdf
+from smoothpolicy.tasks.base import ASSETS, FootFlatLeg, Task, link_masses, rewrite_urdf
 
 __all__ = [
     "ASSETS",
+    "HOPPER_LEG",
     "IIWA_TORQUE_LIMITS",
     "TASKS",
+    "FootFlatLeg",
     "Task",
     "describe_tasks",
     "link_masses",
@@ -137,8 +141,53 @@ def cartpole_swingup() -> Task:
     )
 
 
+HOPPER_TORQUE_LIMIT = 200.0  # N m at hip and knee (Gymnasium Hopper: gear 200, ctrl ±1)
+# tasks/assets/hopper.urdf: rooty joint to hip 0.2 m, thigh 0.45 m, shank 0.5 m, sole 6 cm below the
+# ankle, foot pitched so that the shank leans 0.8 rad forward with the foot flat.
+HOPPER_LEG = FootFlatLeg(torso_to_hip=0.2, thigh=0.45, shank=0.5, sole=0.06, ankle_pitch=0.8)
+# Crouched standing pose: thigh 0.8 rad back, knee bent 1.6 rad, torso upright (rooty = 0.8 - hip - knee
+# = 0); rootz from HOPPER_LEG (0.92 m).
+HOPPER_STAND = HOPPER_LEG.standing(np.array([0.0, 0.0, 0.0, -0.8, 1.6])).tolist()
+
+
+def hopper_hop() -> Task:
+    """Planar 5-DOF hopper (VERONICA §4 "Hybrid Locomotion", Fig. 8/10): from a foot-flat standing pose,
+    one hop forward (stance, flight, stance) to a standing pose 0.1–0.3 m ahead."""
+    stand = tuple(HOPPER_STAND)
+    return Task(
+        name="hopper-hop",
+        description="planar 5-DOF hopper (heel/toe contacts), one hop forward to a standing pose 0.1-0.3 m ahead",
+        robot_file="hopper.urdf",
+        joint_names=("rootx", "rootz", "rooty", "hip", "knee"),
+        locked_joints=(),
+        actuated=(False, False, False, True, True),
+        ee_frame="torso",
+        dt=DT,
+        T=100,
+        u_lb=(-HOPPER_TORQUE_LIMIT,) * 2,
+        u_ub=(HOPPER_TORQUE_LIMIT,) * 2,
+        # (rootx, rootz, rooty, hip, knee, velocities): a light running pull to the goal with a firm
+        # torso pitch (with 10 instead of 100, BoxFDDP found the hop in 10 of 20 problems instead of 19),
+        # a heavy terminal pose at rest
+        state_weights=(1.0, 1.0, 100.0, 1.0, 1.0, 0.1, 0.1, 0.1, 0.1, 0.1),
+        control_weights=(1e-3, 1e-3),
+        terminal_state_weights=(1e3, 1e3, 1e3, 1e2, 1e2, 1e2, 1e2, 1e2, 10.0, 10.0),
+        # rootx, hip, knee are drawn; rooty, rootz follow from the foot-flat kinematics (foot_flat)
+        x0_nominal=stand + (0.0,) * 5,
+        x0_halfwidth=(0.05, 0.0, 0.0, 0.1, 0.1) + (0.0,) * 5,
+        goal_nominal=(0.2, *stand[1:]),
+        goal_halfwidth=(0.1, 0.0, 0.0, 0.0, 0.0),
+        observation_kind="q_v_goal",
+        contact_frames=("heel", "toe"),
+        contact_schedule=(("stance", 32), ("flight", 18), ("stance", 50)),
+        foot_flat=HOPPER_LEG,
+        sim_substeps=5,
+    )
+
+
 TASKS: dict[str, Callable[[], Task]] = {
     "cartpole-swingup": cartpole_swingup,
+    "hopper-hop": hopper_hop,
     "kuka3-reach": kuka3_reach,
     "kuka3-pickplace": kuka3_pickplace,
     "kuka5-reach": kuka5_reach,

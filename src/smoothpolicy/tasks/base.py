@@ -30,6 +30,48 @@ import numpy as np
 ASSETS = Path(__file__).resolve().parent / "assets"
 
 ObservationKind = Literal["q_v_goal", "cartpole", "q_v_goal_grasp"]
+ContactPhase = Literal["stance", "flight"]
+
+
+@dataclass(frozen=True)
+class FootFlatLeg:
+    """Planar leg geometry that completes a configuration into a foot-flat standing one (closed form).
+
+    For a planar hopper ``q = (rootx, rootz, rooty, hip, knee)`` whose rigid foot is pitched by
+    ``ankle_pitch`` relative to the shank, the foot is flat exactly when the shank's absolute pitch
+    ``rooty + hip + knee`` equals ``ankle_pitch``; the sole (``sole`` below the ankle) is then on the
+    ground ``z = 0`` when ``rootz = torso_to_hip cos(rooty) + thigh cos(rooty + hip)
+    + shank cos(ankle_pitch) + sole``. The pitch angles follow the URDF's convention (rotation about
+    y; a link hanging along -z pitched by +a has its lower end at -x).
+
+    Attributes:
+        torso_to_hip: distance (m) from the rooty joint (torso centre) down to the hip.
+        thigh: hip-to-knee length (m).
+        shank: knee-to-ankle length (m).
+        sole: depth (m) of the contact points below the ankle, in the foot frame.
+        ankle_pitch: shank pitch (rad) with the foot flat.
+    """
+
+    torso_to_hip: float
+    thigh: float
+    shank: float
+    sole: float
+    ankle_pitch: float
+
+    def standing(self, q: np.ndarray) -> np.ndarray:
+        """``q (..., 5)`` with ``rooty`` and ``rootz`` replaced by the foot-flat, on-the-ground values
+        for its ``rootx``, ``hip`` and ``knee``."""
+        q = np.array(q, dtype=float)
+        hip, knee = q[..., 3], q[..., 4]
+        pitch = self.ankle_pitch - hip - knee
+        q[..., 2] = pitch
+        q[..., 1] = (
+            self.torso_to_hip * np.cos(pitch)
+            + self.thigh * np.cos(pitch + hip)
+            + self.shank * math.cos(self.ankle_pitch)
+            + self.sole
+        )
+        return q
 
 
 @dataclass(frozen=True)
@@ -64,6 +106,15 @@ class Task:
         mass_delta: added to every link mass in kg (``-0.25`` for the model-mismatch variant).
         min_link_mass: floor (kg) of a link mass after ``mass_delta``.
         variant: ``"nominal"`` or ``"mismatch"``.
+        contact_frames: frames that touch the ground in stance (the hopper's ``heel``, ``toe``); empty
+            for the tasks without contact.
+        contact_schedule: the fixed contact phases over the horizon, ``(phase, knots)`` pairs with
+            ``phase`` ``"stance"`` (every contact frame on the ground) or ``"flight"`` (none); the
+            knots add up to ``T``. Empty: no contact (the free dynamics of every other task).
+        foot_flat: planar leg geometry; when set, sampled initial states and goals are completed into
+            foot-flat standing configurations (``FootFlatLeg.standing``).
+        sim_substeps: MuJoCo physics steps per control step (timestep ``dt / sim_substeps``; contacts
+            need a finer step than ``dt``).
     """
 
     name: str
@@ -91,6 +142,10 @@ class Task:
     mass_delta: float = 0.0
     min_link_mass: float = 0.05
     variant: Literal["nominal", "mismatch"] = "nominal"
+    contact_frames: tuple[str, ...] = ()
+    contact_schedule: tuple[tuple[ContactPhase, int], ...] = ()
+    foot_flat: FootFlatLeg | None = None
+    sim_substeps: int = 1
 
     def __post_init__(self) -> None:
         nq = len(self.joint_names)
@@ -113,6 +168,26 @@ class Task:
             raise ValueError(f"task {self.name!r}: holding needs object_mass > 0 (got {self.object_mass}).")
         if self.T < 1 or self.dt <= 0:
             raise ValueError(f"task {self.name!r}: T must be >= 1 and dt > 0 (got T={self.T}, dt={self.dt}).")
+        if self.sim_substeps < 1:
+            raise ValueError(f"task {self.name!r}: sim_substeps must be >= 1 (got {self.sim_substeps}).")
+        if self.contact_schedule:
+            phases = [p for p, _ in self.contact_schedule]
+            knots = [int(k) for _, k in self.contact_schedule]
+            if any(p not in ("stance", "flight") for p in phases) or any(k < 1 for k in knots):
+                raise ValueError(
+                    f"task {self.name!r}: contact_schedule must hold ('stance' | 'flight', knots >= 1) pairs; "
+                    f"got {self.contact_schedule}."
+                )
+            if sum(knots) != self.T:
+                raise ValueError(
+                    f"task {self.name!r}: contact_schedule covers {sum(knots)} knots; expected T = {self.T}."
+                )
+            if not self.contact_frames:
+                raise ValueError(f"task {self.name!r}: a contact_schedule needs contact_frames.")
+        if self.foot_flat is not None and self.nq != 5:
+            raise ValueError(
+                f"task {self.name!r}: foot_flat needs the 5 planar hopper joints (nq = {self.nq})."
+            )
 
     # ----------------------------------------------------------------------------------- dimensions
     @property
@@ -176,6 +251,16 @@ class Task:
         key = self.name if self.variant == "nominal" else f"{self.name}+{self.variant}"
         return f"{key}+holding" if self.holding else key
 
+    @property
+    def has_contacts(self) -> bool:
+        """Whether the task's dynamics go through a contact schedule (the hopper)."""
+        return bool(self.contact_schedule)
+
+    @property
+    def knot_phases(self) -> tuple[ContactPhase, ...]:
+        """The contact phase of every running knot ``k = 0..T-1`` (empty without a schedule)."""
+        return tuple(p for p, k in self.contact_schedule for _ in range(int(k)))
+
     # ------------------------------------------------------------------------------------- variants
     def mismatch_variant(self, mass_delta: float = -0.25, min_link_mass: float = 0.05) -> Task:
         """The same task on a robot whose every link is ``-mass_delta`` kg lighter (floored)."""
@@ -205,6 +290,9 @@ class Task:
     def sample_initial_states(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """Initial states ``x0 = x0_nominal + U(-x0_halfwidth, x0_halfwidth)``.
 
+        With ``foot_flat`` set, ``rooty`` and ``rootz`` are then replaced by the foot-flat standing
+        values for the sampled ``rootx``, ``hip`` and ``knee`` (a physically consistent start at rest).
+
         Args:
             n: number of states.
             rng: the generator (no global seeding).
@@ -214,17 +302,22 @@ class Task:
         """
         c = np.asarray(self.x0_nominal, dtype=float)
         h = np.asarray(self.x0_halfwidth, dtype=float)
-        return c + rng.uniform(-1.0, 1.0, size=(int(n), self.nx)) * h
+        x = c + rng.uniform(-1.0, 1.0, size=(int(n), self.nx)) * h
+        if self.foot_flat is not None:
+            x[:, : self.nq] = self.foot_flat.standing(x[:, : self.nq])
+        return x
 
     def sample_goals(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        """Goal joint configurations ``goal_nominal + U(-goal_halfwidth, goal_halfwidth)``.
+        """Goal joint configurations ``goal_nominal + U(-goal_halfwidth, goal_halfwidth)`` (completed into
+        foot-flat standing configurations when ``foot_flat`` is set).
 
         Returns:
             ``(n, nq)`` float64.
         """
         c = np.asarray(self.goal_nominal, dtype=float)
         h = np.asarray(self.goal_halfwidth, dtype=float)
-        return c + rng.uniform(-1.0, 1.0, size=(int(n), self.nq)) * h
+        q = c + rng.uniform(-1.0, 1.0, size=(int(n), self.nq)) * h
+        return q if self.foot_flat is None else self.foot_flat.standing(q)
 
     def goal_states(self, goals: np.ndarray) -> np.ndarray:
         """Goal states ``[q_goal, 0]``: ``goals (n, nq) -> (n, nx)``."""
