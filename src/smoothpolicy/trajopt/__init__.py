@@ -78,7 +78,8 @@ def solve_one(
 
 
 def rollout(task: Task, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
-    """Integrate the TO model (Pinocchio ABA + Crocoddyl's semi-implicit Euler step).
+    """Integrate the TO model (Pinocchio ABA + Crocoddyl's semi-implicit Euler step; for a contact task
+    the schedule's knot dynamics, knot ``k`` for step ``k``, the last knot's past ``T``).
 
     Args:
         x0: ``(n, nx)`` initial states (or one ``(nx,)``).
@@ -111,7 +112,9 @@ def trajectory_cost(
 
     ``sum_k [1/2 dx_k' W dx_k + 1/2 u_k' R u_k] dt + 1/2 dx_T' W_T dx_T``
     ``+ rho_x/2 sum_{k<=T} ||x_k - xref_k||^2 + rho_u/2 sum_{k<T} ||u_k - uref_k||^2``, with
-    ``dx = x - [goal, 0]``. Shapes: ``X (T+1, nx)``, ``U (T, nu)``, ``goal (nq,)``.
+    ``dx = x - [goal, 0]``; for a contact task plus the contact terms
+    (:func:`smoothpolicy.trajopt.contact.contact_knot_terms`: force and clearance barriers, touchdown
+    height, with the forces from a KKT solve). Shapes: ``X (T+1, nx)``, ``U (T, nu)``, ``goal (nq,)``.
     """
     X, U = np.asarray(X, dtype=float), np.asarray(U, dtype=float)
     xg = np.concatenate([np.asarray(goal, dtype=float), np.zeros(task.nv)])
@@ -125,4 +128,8 @@ def trajectory_cost(
         c += 0.5 * rho_x * np.sum((X - X_ref) ** 2)
     if rho_u > 0 and U_ref is not None:
         c += 0.5 * rho_u * np.sum((U - U_ref) ** 2)
+    if task.has_contacts:
+        from smoothpolicy.trajopt.contact import contact_knot_terms
+
+        c += contact_knot_terms(task, X, U)
     return float(c)

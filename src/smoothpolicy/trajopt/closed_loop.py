@@ -1,7 +1,9 @@
 """Closed-loop rollouts of a controller on the trajectory-optimization (Pinocchio) model.
 
 The integrator is the semi-implicit Euler step of the TO problem (and of MuJoCo's default):
-``v' = v + a(x, u) dt``, ``q' = q + v' dt``, with ``u`` clipped to the task's control limits. The
+``v' = v + a(x, u) dt``, ``q' = q + v' dt``, with ``u`` clipped to the task's control limits. For a task
+with a contact schedule (the hopper) step ``t`` is the TO problem's own knot ``t`` (its stance or flight
+dynamics: the schedule is followed in time, whatever the state). The
 controller is any batched numpy callable ``(obs (n, obs_dim)) -> u (n, nu)``, so this layer needs no torch.
 """
 
@@ -13,6 +15,7 @@ import numpy as np
 
 from smoothpolicy.tasks import Task
 from smoothpolicy.trajopt.dynamics import forward_dynamics, task_error
+from smoothpolicy.trajopt.problem import task_problem
 
 
 def semi_implicit_euler_step(task: Task, x: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -21,6 +24,18 @@ def semi_implicit_euler_step(task: Task, x: np.ndarray, u: np.ndarray) -> np.nda
     v = x[:, task.nq :] + a * task.dt
     q = x[:, : task.nq] + v * task.dt
     return np.concatenate([q, v], axis=1)
+
+
+def _knot_step(task: Task, t: int, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Knot ``t`` of the contact problem for every finite row of ``x (n, nx)``; other rows become NaN."""
+    prob = task_problem(task)
+    out = np.full_like(x, np.nan)
+    for i in np.flatnonzero(np.all(np.isfinite(x), axis=1) & (np.abs(x) < 1e8).all(axis=1)):
+        try:
+            out[i] = prob.step(t, x[i], u[i])
+        except Exception:  # a numerical failure inside Crocoddyl ends that rollout
+            continue
+    return out
 
 
 def rollout_controller(
@@ -46,7 +61,10 @@ def rollout_controller(
     for t in range(T):
         u = np.clip(np.asarray(controller(task.observation(x, goals)), dtype=float), lb, ub)
         with np.errstate(all="ignore"):
-            x = semi_implicit_euler_step(task, np.nan_to_num(x, nan=0.0), u) + 0.0 * x  # NaN stays NaN
+            if task.has_contacts:
+                x = _knot_step(task, t, x, u)
+            else:
+                x = semi_implicit_euler_step(task, np.nan_to_num(x, nan=0.0), u) + 0.0 * x  # NaN stays NaN
         U[:, t], X[:, t + 1] = u, x
     err = np.full(x.shape[0], np.nan)
     ok = np.all(np.isfinite(x), axis=1)

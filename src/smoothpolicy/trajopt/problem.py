@@ -289,9 +289,17 @@ BUILDS = {"count": 0}  # TaskProblem constructions in this process (tests check 
 
 
 def task_problem(task: Task) -> TaskProblem:
-    """The process-wide :class:`TaskProblem` of ``task`` (built on first use, then reused)."""
+    """The process-wide problem of ``task`` (built on first use, then reused): a :class:`TaskProblem`,
+    or for a task with a contact schedule a :class:`~smoothpolicy.trajopt.contact.ContactTaskProblem`
+    (same interface)."""
     prob = _PROBLEMS.get(task)
     if prob is None:
-        prob = _PROBLEMS[task] = TaskProblem(task)
+        if task.has_contacts:
+            from smoothpolicy.trajopt.contact import ContactTaskProblem  # imports this module
+
+            prob = ContactTaskProblem(task)
+        else:
+            prob = TaskProblem(task)
+        _PROBLEMS[task] = prob
         BUILDS["count"] += 1
     return prob
