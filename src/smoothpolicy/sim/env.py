@@ -123,7 +123,8 @@ class TaskEnv(gym.Env):
         cost = float(running_cost(task, self._x, u, self._goal))
         before = bad_warnings(self.data)
         self.data.ctrl[:] = u
-        mujoco.mj_step(self.model, self.data)
+        for _ in range(task.sim_substeps):  # one control step of task.dt
+            mujoco.mj_step(self.model, self.data)
         if self.disturbance.kind == "transition":
             noise = uniform_linf_noise(self.np_random, (task.nx,), self.disturbance.value)
             self.data.qpos[:] += noise[: task.nq]

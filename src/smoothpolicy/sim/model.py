@@ -12,6 +12,18 @@ two engines describe the same robot. On top of the URDF this adds only:
 
 Gravity is MuJoCo's default (0, 0, -9.81), as Pinocchio's. The URDF has no damping, friction,
 armature or contacts, so ``mj_forward`` accelerations match Pinocchio's ABA.
+
+A task with contact frames (the hopper) also gets a floor and a contact sphere per contact frame:
+
+* a sphere of radius :data:`CONTACT_RADIUS` (massless, friction :data:`FLOOR_FRICTION`) centred on each
+  contact frame (``heel``, ``toe``), and a floor plane at ``z = -CONTACT_RADIUS``, so a sphere touches
+  the floor exactly when its frame is at ``z = 0``, the ground of the trajectory optimizer; only these
+  spheres collide (the links have no collision geometry: a fallen hopper's links pass through the floor);
+* ``opt.timestep = dt / task.sim_substeps`` (``sim_substeps`` physics steps per control step of ``dt``).
+
+MuJoCo's contacts are soft (they penetrate a few millimetres under load and slip beyond the friction
+cone) while the trajectory optimizer's are rigid and follow a fixed schedule: that difference is the
+TO-vs-simulator mismatch of VERONICA §4's hopper (docs/TASKS.md).
 """
 
 from __future__ import annotations
@@ -24,6 +36,8 @@ import numpy as np
 from smoothpolicy.tasks import Task
 
 EE_SITE = "ee"
+CONTACT_RADIUS = 0.02  # m, the contact spheres of a contact task
+FLOOR_FRICTION = 1.0  # sliding friction coefficient of the floor and the contact spheres
 
 
 def build_model(task: Task) -> mujoco.MjModel:
@@ -32,8 +46,22 @@ def build_model(task: Task) -> mujoco.MjModel:
     Use ``task.mismatch_variant()`` for the model-mismatch robot.
     """
     spec = mujoco.MjSpec.from_string(task.robot_description())
-    spec.option.timestep = task.dt
+    spec.option.timestep = task.dt / task.sim_substeps
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    if task.contact_frames:
+        floor = spec.worldbody.add_geom()
+        floor.name = "floor"
+        floor.type = mujoco.mjtGeom.mjGEOM_PLANE
+        floor.size = [0.0, 0.0, 1.0]  # infinite
+        floor.pos = [0.0, 0.0, -CONTACT_RADIUS]
+        floor.friction = [FLOOR_FRICTION, 0.005, 0.0001]
+        for frame in task.contact_frames:
+            sphere = spec.body(frame).add_geom()
+            sphere.name = f"{frame}_sphere"
+            sphere.type = mujoco.mjtGeom.mjGEOM_SPHERE
+            sphere.size = [CONTACT_RADIUS, 0.0, 0.0]
+            sphere.mass = 0.0  # the URDF's masses only
+            sphere.friction = [FLOOR_FRICTION, 0.005, 0.0001]
     lb, ub = task.control_limits
     for k, i in enumerate(task.actuated_indices):
         act = spec.add_actuator()
@@ -64,9 +92,22 @@ def _scratch(task: Task) -> mujoco.MjData:
     return mujoco.MjData(load_model(task))
 
 
+@functools.lru_cache(maxsize=32)
+def _free(task: Task) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """The model without contacts (the same as :func:`load_model` for a task without contact frames)."""
+    if not task.contact_frames:
+        return load_model(task), _scratch(task)
+    model = build_model(task)
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    return model, mujoco.MjData(model)
+
+
 def forward_dynamics(task: Task, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Joint accelerations from ``mj_forward`` with ``ctrl = u``: ``x (n, nx), u (n, nu) -> (n, nv)``."""
-    model, data = load_model(task), _scratch(task)
+    """Joint accelerations from ``mj_forward`` with ``ctrl = u``: ``x (n, nx), u (n, nu) -> (n, nv)``.
+
+    The contact-free dynamics (contacts disabled for a contact task): the counterpart of Pinocchio's ABA.
+    """
+    model, data = _free(task)
     x = np.atleast_2d(np.asarray(x, dtype=float))
     u = np.atleast_2d(np.asarray(u, dtype=float))
     out = np.empty((x.shape[0], task.nv))

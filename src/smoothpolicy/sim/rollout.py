@@ -131,6 +131,7 @@ class _BatchStepper:
 
     def __init__(self, model: mujoco.MjModel, task: Task):
         self.model, self.task = model, task
+        self.substeps = int(task.sim_substeps)  # physics steps per control step
         self.data = mujoco.MjData(model)
         self.nstate = mujoco.mj_stateSize(model, self.SPEC)
         self.x_slice = slice(1, 1 + task.nx)  # qpos, qvel follow the time entry
@@ -153,22 +154,24 @@ class _BatchStepper:
         return S
 
     def step(self, S: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """States ``S (m, nstate)`` after one step with controls ``u (m, nu)``: a new ``(m, nstate)`` array."""
-        m = S.shape[0]
+        """States ``S (m, nstate)`` after one control step (``task.sim_substeps`` physics steps, the
+        control held) with controls ``u (m, nu)``: a new ``(m, nstate)`` array."""
+        m, n = S.shape[0], self.substeps
         if len(self._models) < m:
             self._models = [self.model] * m
-        out = np.empty((m, 1, self.nstate))
+        out = np.empty((m, n, self.nstate))
+        ctrl = np.ascontiguousarray(u, dtype=np.float64).reshape(m, 1, -1)
         self.runner.rollout(
             self._models[:m],
             [self.data],
             np.ascontiguousarray(S, dtype=np.float64),
-            np.ascontiguousarray(u, dtype=np.float64).reshape(m, 1, -1),
-            nstep=1,
+            ctrl if n == 1 else np.ascontiguousarray(np.repeat(ctrl, n, axis=1)),
+            nstep=n,
             state=out,
-            sensordata=np.empty((m, 1, 0)),
+            sensordata=np.empty((m, n, 0)),
             skip_checks=True,
         )
-        return out[:, 0]
+        return out[:, -1]
 
 
 def _simulate(
