@@ -242,6 +242,10 @@ _PAPER: dict[str, dict[str, Any]] = {
     "kuka7-reach": dict(num_trajectories=25000, network="residual_mlp", hidden=(256,), epochs=100,
                         admm_iterations=15, lr=1e-3, lr_adv=1e-4, eps=5e-3, adv_steps=1, grad_clip=1.0,
                         rho_x=10.0),
+    # Appendix D: "a fully connected network with 3 hidden layers and 24 units each"; the paper gives no
+    # other hopper setting, so the rest follows the kuka3 row (N, epochs, iterations, ε).
+    "hopper-hop": dict(num_trajectories=5000, hidden=(24, 24, 24), epochs=300, admm_iterations=15,
+                       lr=1e-3, lr_adv=5e-3, eps=5e-3, adv_steps=1, rho_x=10.0),
 }  # fmt: skip
 _QUICK: dict[str, dict[str, Any]] = {
     "cartpole-swingup": dict(num_trajectories=40, hidden=(8, 8), epochs=15, admm_iterations=3,
@@ -254,6 +258,12 @@ _QUICK: dict[str, dict[str, Any]] = {
                         lr=1e-3, lr_adv=5e-3, eps=5e-3, batch_size=256),
     "kuka7-reach": dict(num_trajectories=200, network="residual_mlp", hidden=(256,), epochs=20,
                         admm_iterations=3, lr=1e-3, lr_adv=1e-4, eps=5e-3, grad_clip=1.0, batch_size=256),
+    # contact TO costs ~0.5-1 s per solve on one core: 100 trajectories × 3 ADMM iterations is a few
+    # minutes; standing on the rigid foot is unstable open-loop, so (as the cart-pole) the policy also
+    # learns the TO's feedback law around its trajectories (augment)
+    "hopper-hop": dict(num_trajectories=100, hidden=(24, 24, 24), epochs=40, admm_iterations=3,
+                       lr=3e-3, lr_adv=5e-3, eps=5e-3, batch_size=256, augment=4,
+                       augment_std_q=0.02, augment_std_v=0.1),
 }  # fmt: skip
 PRESETS = ("quick", "paper")
 
