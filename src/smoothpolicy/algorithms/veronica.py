@@ -250,14 +250,19 @@ _PAPER: dict[str, dict[str, Any]] = {
 _QUICK: dict[str, dict[str, Any]] = {
     "cartpole-swingup": dict(num_trajectories=40, hidden=(8, 8), epochs=15, admm_iterations=3,
                              lr=3e-3, lr_adv=5e-4, eps=1e-2, batch_size=256, augment=4),
+    # α = 0.1 for the arms (the paper's α = 1 is the `paper` preset): on our torque scale the AR/SAR
+    # penalty at α = 1 is 2-3× the BC loss and the quick/medium kuka3 policies underfit, with ~20 % failed
+    # roll-outs; at α = 0.1 AR and SAR beat no regularization in every disturbance but the mass mismatch
+    # (docs/RESULTS.md, "the regularization weight α at the quick budget")
     "kuka3-reach": dict(num_trajectories=200, hidden=(64, 64), epochs=40, admm_iterations=4,
-                        lr=1e-3, lr_adv=5e-3, eps=5e-3, batch_size=256),
+                        lr=1e-3, lr_adv=5e-3, eps=5e-3, batch_size=256, alpha=0.1),
     "kuka3-pickplace": dict(num_trajectories=200, hidden=(64, 64), epochs=40, admm_iterations=4,
-                            lr=1e-3, lr_adv=5e-3, eps=5e-3, batch_size=256),
+                            lr=1e-3, lr_adv=5e-3, eps=5e-3, batch_size=256, alpha=0.1),
     "kuka5-reach": dict(num_trajectories=200, hidden=(64, 64, 64), epochs=40, admm_iterations=4,
-                        lr=1e-3, lr_adv=5e-3, eps=5e-3, batch_size=256),
+                        lr=1e-3, lr_adv=5e-3, eps=5e-3, batch_size=256, alpha=0.1),
     "kuka7-reach": dict(num_trajectories=200, network="residual_mlp", hidden=(256,), epochs=20,
-                        admm_iterations=3, lr=1e-3, lr_adv=1e-4, eps=5e-3, grad_clip=1.0, batch_size=256),
+                        admm_iterations=3, lr=1e-3, lr_adv=1e-4, eps=5e-3, grad_clip=1.0, batch_size=256,
+                        alpha=0.1),
     # contact TO costs ~0.5-1 s per solve on one core: 100 trajectories × 3 ADMM iterations is a few
     # minutes; standing on the rigid foot is unstable open-loop, so (as the cart-pole) the policy also
     # learns the TO's feedback law around its trajectories (augment)
