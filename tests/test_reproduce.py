@@ -64,6 +64,7 @@ def test_expected_runs():
         s.argv[-4:] == ("--backend", "ray", "--address", "auto") for s in ray.steps if s.kind == "train"
     )
     assert all("--backend" not in s.identity for s in ray.steps)
+    check_commands(ray)
 
 
 def test_shared_runs_have_one_command():
