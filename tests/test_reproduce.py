@@ -6,9 +6,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from smoothpolicy import cli
+from smoothpolicy.reporting import sci
 from smoothpolicy.reproduce import EXPERIMENTS, check_commands, describe, is_done, plan
 from smoothpolicy.reproduce.registry import DISTURBANCES, _slug, robustness_eval
 from smoothpolicy.runio import UsageError
@@ -29,7 +31,12 @@ def test_every_experiment_plans_and_its_commands_parse(name, preset, tmp_path):
 
 
 def test_expected_runs():
-    assert "veronica-hopper" not in EXPERIMENTS
+    hop = plan("veronica-hopper", "quick")
+    trains = [s for s in hop.steps if s.kind == "train"]
+    assert [(s.argv[s.argv.index("--task") + 1], s.argv[s.argv.index("--reg") + 1]) for s in trains] == [
+        ("hopper-hop", "none"),
+        ("hopper-hop", "sar"),
+    ]
     t1 = plan("veronica-table1", "quick")
     trains = [s for s in t1.steps if s.kind == "train"]
     assert [s.argv[s.argv.index("--reg") + 1] for s in trains] == ["none", "gaussian", "ar", "sar"]
@@ -219,6 +226,20 @@ def test_report_tables_render_from_result_files(tmp_path):
     modes = render_table(pp.spec.tables[0], pp)
     assert "| holding | 2.00e-1 / 2.00e-1 ± 0 | 6.00e-1 ± 1.00e-1 | not evaluated" in modes
     assert "| free | 2.00e-1 / 2.00e-1 ± 1.00e-1 | not evaluated" in modes
+
+    hop = plan("veronica-hopper", "quick", **root)
+    base_cost = np.array([4.0, 1.0, 3.0, 2.0, np.inf])  # one diverged replay
+    cache = tmp_path / "runs" / ".to-baseline"
+    cache.mkdir(parents=True, exist_ok=True)
+    np.savez(cache / "to-baseline-hopper-hop-seed0-n5.npz", cost=base_cost)
+    _write(hop.run_path("hopper-sar", 0) / "eval-none.json", _eval([0.1] * 4, [1.0, 2.0, 3.0, 5.0]))
+    text = render_table(hop.spec.tables[0], hop)
+    want = [1.2, 2.0, 3.0, 4.0]  # linear interpolation over the sorted costs 1, 2, 3, 4, inf by hand
+    row = next(ln for ln in text.splitlines() if ln.startswith("| TO baseline"))
+    assert row.split(" | ")[1:5] == [sci(v) for v in want] and "| – | –" in row  # 95th reaches the inf
+    sar_row = next(ln for ln in text.splitlines() if ln.startswith("| SAR"))
+    assert sar_row.split(" | ")[3] == sci(2.5) and sar_row.endswith("| 4/4 |")
+    assert "| none | – | – | – | – | – | – |" in text  # not evaluated yet
 
     sp = plan("spacil-table1", "quick", **root)
     _write(sp.run_path("hopper-expert", None) / "eval-perturb.json",

@@ -413,6 +413,31 @@ def _veronica_pickplace(preset: str) -> ExperimentSpec:
     )
 
 
+def _veronica_hopper(preset: str) -> ExperimentSpec:
+    sar = veronica_run("hopper-hop", "sar", preset, name="hopper-sar", quick_s=300)
+    none = veronica_run("hopper-hop", "none", preset, name="hopper-none", quick_s=300)
+    names = (none.name, sar.name)
+    return ExperimentSpec(
+        runs=(none, sar),
+        evaluations=tuple(robustness_eval(n) for n in names),
+        compares=(
+            robustness_compare(names, "VERONICA Fig. 8: hopper-hop, open-loop TO baseline vs VERONICA-SAR"),
+        ),
+        tables=(
+            CostTable(names, baseline_task="hopper-hop", percentiles=(5, 25, 50, 75, 95)),
+            TaskErrorTable(names, DISTURBANCES),
+        ),
+        figures=_figs(*_COST_FIGS),
+        notes=(
+            "Fig. 8 compares the cost percentiles of the TO baseline's open-loop replay in the simulator with "
+            "VERONICA-SAR's over 100 initializations; the paper gives no numbers. Our TO (Crocoddyl contact "
+            "dynamics over a fixed stance-flight-stance schedule) and MuJoCo's soft contacts differ, which is "
+            "the mismatch the paper describes (docs/TRAJOPT.md). The unregularized run is ours, for reference."
+            + _quick_note(preset),
+        ),
+    )
+
+
 def _imitation_runs(env: str, preset: str, home: str) -> tuple[Run, Run, Run, Run]:
     """expert → demos → GAIL and SPaCIL for one Gymnasium environment (held in spacil-table1's folder)."""
     low = env.lower()
@@ -593,7 +618,12 @@ def _build_registry() -> None:
         "return and J of the SPaCIL policies with Gaussian noise on their parameters",
         _spacil_perturb,
     )
-    # veronica-hopper (Fig. 8) is added once the hopper-hop task lands: a builder and one _register line.
+    _register(
+        "veronica-hopper",
+        "VERONICA Fig. 8",
+        "hopper-hop through contact: cost percentiles of the open-loop TO baseline vs VERONICA-SAR in MuJoCo",
+        _veronica_hopper,
+    )
 
 
 _build_registry()

@@ -124,6 +124,8 @@ class CostTable:
 
     runs: tuple[str, ...]
     disturbance: str = "none"
+    baseline_task: str | None = None  # also a row of the cached TO baseline of this task (open-loop replay)
+    percentiles: tuple[int, ...] = (50, 95)
 
 
 @dataclass(frozen=True)

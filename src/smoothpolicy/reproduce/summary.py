@@ -122,18 +122,39 @@ def _pooled(ctx: _Ctx, runs) -> str:
 
 
 def _cost_table(t: CostTable, ctx: _Ctx) -> str:
+    import numpy as np
+
     from smoothpolicy.evaluation.stats import as_costs, cost_percentiles
 
-    rows = ["| run | median cost | 95th-percentile cost | unstable roll-outs |", "|---|---|---|---|"]
+    head = " | ".join(f"{q}th-percentile cost" if q != 50 else "median cost" for q in t.percentiles)
+    rows = [f"| run | {head} | unstable roll-outs |", "|---|" + "---|" * (len(t.percentiles) + 1)]
+    blank = " | ".join(MISSING for _ in t.percentiles)
+    if t.baseline_task is not None:
+        files = sorted(
+            (ctx.plan.runs_root / ".to-baseline").glob(f"to-baseline-{t.baseline_task}-seed*-n*.npz")
+        )
+        cost = None
+        if files:
+            try:
+                with np.load(files[0], allow_pickle=False) as z:
+                    cost = as_costs(np.array(z["cost"]))
+            except (OSError, KeyError, ValueError):
+                cost = None
+        cells = (
+            blank
+            if cost is None
+            else " | ".join(_sci(v) for v in cost_percentiles(cost, list(t.percentiles)))
+        )
+        rows.append(f"| TO baseline (open-loop replay, undisturbed) | {cells} | – |")
     for r in t.runs:
         ep = ctx.episodes(r, t.disturbance)
         if ep is None:
-            rows.append(f"| {ctx.label(r)} | {MISSING} | {MISSING} | {MISSING} |")
+            rows.append(f"| {ctx.label(r)} | {blank} | {MISSING} |")
             continue
         c = as_costs(ep["cost"])
-        p50, p95 = cost_percentiles(c, [50, 95])
+        cells = " | ".join(_sci(v) for v in cost_percentiles(c, list(t.percentiles)))
         unstable = sum(not s for s in ep["stable"])
-        rows.append(f"| {ctx.label(r)} | {_sci(p50)} | {_sci(p95)} | {unstable}/{len(ep['stable'])} |")
+        rows.append(f"| {ctx.label(r)} | {cells} | {unstable}/{len(ep['stable'])} |")
     return "\n".join(
         [
             f"Episode cost, {_row_name(t.disturbance).lower()} (stability: cost ≤ 2 × the TO "
