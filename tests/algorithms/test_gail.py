@@ -322,7 +322,14 @@ def test_ctrl_c_saves_and_resume_continues(one_iteration_runs, tmp_path):
         "--set",
         "trpo.eval_every=1000",
     ]
-    proc = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True)
+    # SIGINT at its default in the child: a background job of a non-interactive shell (`pytest &`) starts
+    # with SIGINT ignored, and Python then installs no KeyboardInterrupt handler (the child would never stop)
+    proc = subprocess.Popen(
+        argv,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     try:
         deadline = time.monotonic() + 120
         while not (out / "checkpoint.pt").exists() and time.monotonic() < deadline and proc.poll() is None:
