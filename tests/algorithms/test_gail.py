@@ -274,6 +274,9 @@ def test_presets_follow_table3():
     assert hp.trpo.policy_hidden == (400, 300) and hp.disc_hidden == (100, 100) and hp.disc_lr == 0.01
     g = gail_preset("quick", "Hopper-v5", smooth=False)
     assert (g.lambda1, g.lambda2) == (0.0, 0.0) and g.algorithm == "gail"
+    q = gail_preset("quick", "Hopper-v5", smooth=True)  # the quick weights that show the effect on Hopper
+    assert (q.lambda1, q.lambda2) == (300.0, 1.0) and q.trpo.iterations == 100
+    assert (gail_preset("quick", "Reacher-v5", smooth=True).lambda1, q.eps) == (0.01, 0.01)  # else Table 3
     assert replace(g, lambda2=0.1).algorithm == "spacil"
 
 

@@ -131,13 +131,20 @@ class GAILConfig:
 
 PRESETS = ("quick", "paper")
 
+# The quick preset's smoothness weights where they differ from Table 3. With our batch-mean terms Table 3's
+# λ make λ1·R^π ≈ 1e-7 against a surrogate gain ≈ 0.02 (docs/SPACIL.md), so SPaCIL = GAIL within noise;
+# on Hopper λ1 = 300, λ2 = 1 gave a lower J than GAIL at a return at least GAIL's in the 100-iteration
+# quick runs (λ1 = 1000 halved J but cost return; docs/RESULTS.md, "the SPaCIL weights").
+QUICK_LAMBDAS = {"Hopper": {"lambda1": 300.0, "lambda2": 1.0}}
+
 
 def gail_preset(
     name: str, env_id: str, *, smooth: bool, demos: str = "", seed: int = 0, **overrides: Any
 ) -> GAILConfig:
     """``paper``: TRPO of Appendix B.2 (batch 50000, 500 iterations; Reacher 5000 and 200), λ of Table 3.
-    ``quick``: batch 5000, γ 0.99, 100 iterations (Reacher 60); a Hopper run (500k environment steps)
-    took 5–8 minutes on a shared 2-core machine with one torch thread, final evaluation included.
+    ``quick``: batch 5000, γ 0.99, 100 iterations (Reacher 60), λ of :data:`QUICK_LAMBDAS` where given (Hopper)
+    else Table 3; a Hopper run (500k environment steps) took 5–8 minutes on a shared 2-core machine with one
+    torch thread, final evaluation included.
 
     ``smooth=False`` gives GAIL (λ1 = λ2 = 0); everything else is shared.
     """
@@ -147,6 +154,7 @@ def gail_preset(
     trpo = trpo_preset(name, env_id, seed=seed)
     if name == "quick":
         trpo = replace(trpo, iterations=60 if env_id.startswith("Reacher") else 100, eval_episodes=5)
+        lam = QUICK_LAMBDAS.get(env_id.split("-")[0], lam)
     base: dict[str, Any] = {
         "trpo": trpo,
         "demos": demos,
