@@ -252,8 +252,8 @@ _QUICK: dict[str, dict[str, Any]] = {
                              lr=3e-3, lr_adv=5e-4, eps=1e-2, batch_size=256, augment=4),
     # α = 0.1 for the arms (the paper's α = 1 is the `paper` preset): on our torque scale the AR/SAR
     # penalty at α = 1 is 2-3× the BC loss and the quick/medium kuka3 policies underfit, with ~20 % failed
-    # roll-outs; at α = 0.1 AR and SAR beat no regularization in every disturbance but the mass mismatch
-    # (docs/RESULTS.md, "the regularization weight α at the quick budget")
+    # roll-outs; at α = 0.1 the tail is gone and SAR has the lowest median task error in every disturbance
+    # over 3 seeds (docs/RESULTS.md, "the regularization weight α at the quick budget", reproduce table1)
     "kuka3-reach": dict(num_trajectories=200, hidden=(64, 64), epochs=40, admm_iterations=4,
                         lr=1e-3, lr_adv=5e-3, eps=5e-3, batch_size=256, alpha=0.1),
     "kuka3-pickplace": dict(num_trajectories=200, hidden=(64, 64), epochs=40, admm_iterations=4,
