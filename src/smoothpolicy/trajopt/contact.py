@@ -152,19 +152,8 @@ class ContactTaskProblem(TaskProblem):
         self.settings = settings
         model = contact_model(task)
         self._model = model
-        self._state = crocoddyl.StateMultibody(model)
-        self._act = crocoddyl.ActuationModelFull(self._state)
+        lb, ub, wu = self._init_actuation(model)  # the root joints are passive: never fully actuated
         nv, nx, dt = task.nv, task.nx, task.dt
-        self._nu_full = nv
-        self._act_idx = np.asarray(task.actuated_indices, dtype=int)
-        self._fully_actuated = False  # the root is never actuated
-        lb, ub = np.zeros(nv), np.zeros(nv)
-        lb[self._act_idx], ub[self._act_idx] = task.control_limits
-        u_mask = np.zeros(nv)
-        u_mask[self._act_idx] = 1.0
-        self._u_mask = u_mask
-        wu = np.ones(nv)
-        wu[self._act_idx] = task.control_weights
         ids = {f: model.getFrameId(f) for f in task.contact_frames}
         tangent = model.getFrameId(_tangent_frame(task.contact_frames[0]))
         self._frame_ids = ids

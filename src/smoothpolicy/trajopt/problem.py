@@ -85,21 +85,8 @@ class TaskProblem:
 
     def __init__(self, task: Task):
         self.task = task
-        model = pinocchio_model(task)
-        self._state = crocoddyl.StateMultibody(model)
-        self._act = crocoddyl.ActuationModelFull(self._state)
+        lb, ub, wu = self._init_actuation(pinocchio_model(task))
         nv, nx = task.nv, task.nx
-        self._nu_full = nv
-        self._act_idx = np.asarray(task.actuated_indices, dtype=int)
-        self._fully_actuated = len(self._act_idx) == nv
-        lb, ub = np.zeros(nv), np.zeros(nv)
-        lb[self._act_idx], ub[self._act_idx] = task.control_limits
-        u_mask = np.zeros(nv)
-        u_mask[self._act_idx] = 1.0
-        self._u_mask = u_mask
-        # passive joints: their torque is pinned to 0 by the bounds; a unit weight keeps Quu regular
-        wu = np.ones(nv)
-        wu[self._act_idx] = task.control_weights
         dt = task.dt
 
         self._goal_res: list[crocoddyl.ResidualModelState] = []
@@ -157,6 +144,24 @@ class TaskProblem:
         self._solver = crocoddyl.SolverBoxFDDP(self._problem)
         self._rho_x_on = False
         self._rho_u_on = False
+
+    def _init_actuation(self, model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """State and full actuation of ``model``; returns the torque bounds ``(lb, ub)`` and control weights
+        ``wu`` over all ``nv`` joints. Passive joints' torque is pinned to 0 by the bounds; their unit weight
+        keeps Quu regular."""
+        task, nv = self.task, self.task.nv
+        self._state = crocoddyl.StateMultibody(model)
+        self._act = crocoddyl.ActuationModelFull(self._state)
+        self._nu_full = nv
+        self._act_idx = np.asarray(task.actuated_indices, dtype=int)
+        self._fully_actuated = len(self._act_idx) == nv
+        lb, ub = np.zeros(nv), np.zeros(nv)
+        lb[self._act_idx], ub[self._act_idx] = task.control_limits
+        self._u_mask = np.zeros(nv)
+        self._u_mask[self._act_idx] = 1.0
+        wu = np.ones(nv)
+        wu[self._act_idx] = task.control_weights
+        return lb, ub, wu
 
     # ------------------------------------------------------------------------------ in-place updates
     def _set_goal(self, goal: np.ndarray) -> None:
