@@ -12,7 +12,7 @@ import pytest
 from smoothpolicy import cli
 from smoothpolicy.reporting import sci
 from smoothpolicy.reproduce import EXPERIMENTS, check_commands, describe, is_done, plan
-from smoothpolicy.reproduce.registry import DISTURBANCES, _slug, robustness_eval
+from smoothpolicy.reproduce.registry import DISTURBANCES, robustness_eval
 from smoothpolicy.runio import UsageError
 
 PRESETS = [(name, p) for name, exp in EXPERIMENTS.items() for p in exp.preset_names]
@@ -89,8 +89,11 @@ def test_evaluation_file_names_match_the_protocol():
     from smoothpolicy.sim.disturbances import parse_disturbance
 
     for d in DISTURBANCES:
-        assert _slug(d) == parse_disturbance(d).slug
+        assert d.replace(":", "_") == parse_disturbance(d).slug
     assert robustness_eval("r").outputs == tuple(eval_path("r", d).name for d in DISTURBANCES)
+    modes = ("free", "holding")
+    want = tuple(eval_path("r", d, m).name for m in modes for d in DISTURBANCES)
+    assert robustness_eval("r", modes=modes).outputs == want
 
 
 def test_list_and_dry_run(tmp_path, capsys):

@@ -35,10 +35,6 @@ EPISODES = 100  # the papers' 100 test initializations / episodes (evaluation is
 CACHE = "@cache"  # stands for the shared TO-baseline cache folder (runs/reproduce/.to-baseline)
 
 
-def _slug(label: str) -> str:
-    return label.replace(":", "_")  # = sim.disturbances.Disturbance.slug for these labels (tested)
-
-
 # ---------------------------------------------------------------------------------------- helpers
 def veronica_run(
     task: str,
@@ -72,9 +68,9 @@ def _kuka3(reg: str, preset: str) -> Run:
 
 def robustness_eval(run: str, *, episodes: int = EPISODES, modes: tuple[str, ...] = ("free",)) -> Evaluation:
     """``smoothpolicy evaluate RUN`` under every disturbance of Table 1 and Fig. 3 (paired seed 0)."""
-    outputs = tuple(
-        f"eval-{'' if mode == 'free' else mode + '-'}{_slug(d)}.json" for mode in modes for d in DISTURBANCES
-    )
+    from smoothpolicy.reporting import eval_file_name
+
+    outputs = tuple(eval_file_name(d, mode) for mode in modes for d in DISTURBANCES)
     return Evaluation(
         run=run,
         command=(

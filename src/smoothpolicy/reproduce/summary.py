@@ -49,11 +49,6 @@ def _read(path: Path) -> dict[str, Any] | None:
         return None
 
 
-def _eval_file(run_dir: Path, label: str, mode: str = "free") -> Path:
-    prefix = "" if mode == "free" else f"{mode}-"
-    return run_dir / f"eval-{prefix}{label.replace(':', '_')}.json"
-
-
 class _Ctx:
     def __init__(self, plan) -> None:
         self.plan = plan
@@ -68,9 +63,11 @@ class _Ctx:
 
     def episodes(self, run: str, label: str, mode: str = "free") -> dict[str, list] | None:
         """Per-episode lists pooled over the run's seeds (``None`` if any seed lacks the file)."""
+        from smoothpolicy.reporting import eval_file_name
+
         pooled: dict[str, list] = {"task_error": [], "cost": [], "stable": []}
         for d in self.dirs(run):
-            rec = _read(_eval_file(d, label, mode))
+            rec = _read(d / eval_file_name(label, mode))
             if rec is None:
                 return None
             for key in pooled:
@@ -122,8 +119,6 @@ def _pooled(ctx: _Ctx, runs) -> str:
 
 
 def _cost_table(t: CostTable, ctx: _Ctx) -> str:
-    import numpy as np
-
     from smoothpolicy.evaluation.stats import as_costs, cost_percentiles
 
     head = " | ".join(f"{q}th-percentile cost" if q != 50 else "median cost" for q in t.percentiles)
