@@ -53,7 +53,7 @@ def test_carry_penalty_adds_the_penalty_gradient_and_keeps_values():
 def test_smooth_ppo_at_coefficient_zero_is_sb3_ppo_bit_for_bit():
     ref = PPO("MlpPolicy", "CartPole-v1", **PPO_KW).learn(256)
     zero = SmoothPPO("MlpPolicy", "CartPole-v1", smoothness=SmoothnessRegularizer("ar"), smoothness_coef=0.0,
-                     temporal_coef=0.0, **PPO_KW).learn(256)  # fmt: skip
+                     temporal_coef=0.0, spectral_norm=False, **PPO_KW).learn(256)  # fmt: skip
     assert _same(ref, zero)
     on = SmoothPPO("MlpPolicy", "CartPole-v1", smoothness=SmoothnessRegularizer("lcp"), smoothness_coef=1.0,
                    **PPO_KW).learn(256)  # fmt: skip
@@ -62,7 +62,9 @@ def test_smooth_ppo_at_coefficient_zero_is_sb3_ppo_bit_for_bit():
 
 def test_smooth_sac_at_coefficient_zero_is_sb3_sac_bit_for_bit():
     ref = SAC("MlpPolicy", "Pendulum-v1", **SAC_KW).learn(150)
-    zero = SmoothSAC("MlpPolicy", "Pendulum-v1", smoothness=SmoothnessRegularizer("sar"), **SAC_KW).learn(150)
+    zero = SmoothSAC(
+        "MlpPolicy", "Pendulum-v1", smoothness=SmoothnessRegularizer("sar"), spectral_norm=False, **SAC_KW
+    ).learn(150)
     assert _same(ref, zero)
     on = SmoothSAC("MlpPolicy", "Pendulum-v1", temporal_coef=1.0, **SAC_KW).learn(150)
     assert not _same(ref, on)
@@ -124,8 +126,51 @@ def test_save_load_round_trip_through_sb3(cls, tmp_path):
     back.learn(64)  # training continues after loading
 
 
+SN_TOL = 5e-3  # σ_max(W/σ̂) - 1 after the power iterations of a short run (measured: PPO 4e-4, SAC 1e-7)
+
+
+def _sigma(layer: torch.nn.Linear) -> float:
+    return float(torch.linalg.matrix_norm(layer.weight.detach(), ord=2))
+
+
+@pytest.mark.parametrize("cls", [SmoothPPO, SmoothSAC])
+def test_spectral_norm_bounds_every_actor_layer_and_leaves_the_rest(cls, tmp_path):
+    from torch.nn.utils import parametrize
+
+    kw, steps = (PPO_KW, 256) if cls is SmoothPPO else (SAC_KW, 150)
+    model = cls("MlpPolicy", "Pendulum-v1", spectral_norm=True, smoothness=SmoothnessRegularizer("lcp"),
+                smoothness_coef=0.1, **kw)  # fmt: skip
+    layers = model.actor_linears()
+    assert len(layers) == 3  # SB3's default net_arch: two hidden layers and the action head
+    raw = [
+        float(torch.linalg.matrix_norm(m.parametrizations.weight.original.detach(), ord=2)) for m in layers
+    ]
+    assert max(abs(r - 1) for r in raw) > 0.3  # SB3's initial weights are far from norm 1
+    critic = model.policy.value_net if cls is SmoothPPO else model.critic
+    critic_before = {k: v.clone() for k, v in critic.state_dict().items()}
+    model.learn(steps)
+    model.policy.set_training_mode(False)
+    sigmas = [_sigma(m) for m in layers]
+    assert all(1 - 1e-5 <= s <= 1 + SN_TOL for s in sigmas), sigmas
+    normalized = [m for m in model.policy.modules() if parametrize.is_parametrized(m)]
+    assert {id(m) for m in normalized} == {id(m) for m in layers}  # the critic (and log_std) untouched
+    after = critic.state_dict()
+    assert after.keys() == critic_before.keys()  # plain weights, no parametrization keys
+    assert any(not torch.equal(after[k], critic_before[k]) for k in after)  # and still trained by SB3
+    model.save(tmp_path / "m.zip")
+    back = cls.load(tmp_path / "m.zip", env=model.get_env())
+    assert back.spectral_norm and all(parametrize.is_parametrized(m, "weight") for m in back.actor_linears())
+    assert _same(model, back)  # the raw weights and the power iteration's u, v
+    back.policy.set_training_mode(False)
+    assert [_sigma(m) for m in back.actor_linears()] == sigmas
+    obs = torch.randn(16, 3).numpy()
+    assert (model.predict(obs, deterministic=True)[0] == back.predict(obs, deterministic=True)[0]).all()
+
+
 def test_bad_arguments():
     with pytest.raises(ValueError, match="smoothness_coef"):
         SmoothPPO("MlpPolicy", "CartPole-v1", smoothness_coef=-1.0, **PPO_KW)
     with pytest.raises(ValueError, match="smoothness must be"):
         SmoothSAC("MlpPolicy", "Pendulum-v1", smoothness="lcp", **SAC_KW)
+    with pytest.raises(ValueError, match="spectral_norm"):
+        SmoothPPO("MlpPolicy", "CartPole-v1", spectral_norm="yes", **PPO_KW)

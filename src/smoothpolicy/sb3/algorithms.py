@@ -7,6 +7,14 @@ of it, so ``loss.backward()`` gives the gradient of ``loss + α·reg + β·tempo
 observations, the call outside ``no_grad``). The wrappers are removed when ``train()`` returns; with both
 coefficients 0 nothing is wrapped and the algorithm is SB3's, bit for bit.
 
+``spectral_norm=True`` puts ``torch.nn.utils.parametrizations.spectral_norm`` on each linear layer of the
+actor's action path (PPO: ``mlp_extractor.policy_net`` and ``action_net``; SAC: ``actor.latent_pi`` and
+``actor.mu``; not SAC's ``log_std`` head, not the value function or the critics), right after SB3 builds the
+policy and its optimizers (the parametrization keeps the same ``Parameter`` objects, so SB3's optimizers train
+them). SB3's ``save`` stores the parametrized state dict (``...parametrizations.weight.original`` and the power
+iteration's ``_u``/``_v``), and ``load`` rebuilds the parametrization before loading it. Off (the default),
+nothing is touched.
+
 The penalty is logged as ``train/smoothness`` (``α·reg + β·temporal``, mean over the gradient steps of the
 update), its parts as ``train/smoothness_reg`` and ``train/smoothness_temporal`` (unweighted).
 Consecutive observations for the temporal term: PPO, pairs ``(o_t, o_{t+1})`` of one environment copy in the
@@ -48,7 +56,14 @@ class _Smoothing:
     temporal_coef: float
     smoothness_last: float | None = None  # the last update's train/smoothness
 
-    def _init_smoothing(self, smoothness, smoothness_coef: float, temporal_coef: float) -> None:
+    spectral_norm: bool = False
+
+    def _init_smoothing(
+        self, smoothness, smoothness_coef: float, temporal_coef: float, spectral_norm: bool
+    ) -> None:
+        if not isinstance(spectral_norm, bool):
+            raise ValueError(f"spectral_norm must be True or False, got {spectral_norm!r}.")
+        self.spectral_norm = spectral_norm
         if smoothness is not None and not isinstance(smoothness, SmoothnessRegularizer):
             raise ValueError(
                 f"smoothness must be a SmoothnessRegularizer or None, got {type(smoothness).__name__}."
@@ -91,6 +106,19 @@ class _Smoothing:
             self.smoothness_last = float(arr[:, 0].mean())
         self._smooth_log = []
 
+    def actor_linears(self) -> list[torch.nn.Linear]:
+        """The linear layers of the actor's action path, input to output (those ``spectral_norm`` normalizes)."""
+        raise NotImplementedError
+
+    def _setup_smoothing(self) -> None:
+        """After SB3's ``_setup_model``: reset the log, check the space, normalize the actor if asked."""
+        self._smooth_log = []
+        self._check_obs_space()
+        if self.spectral_norm:
+            for layer in self.actor_linears():
+                if not torch.nn.utils.parametrize.is_parametrized(layer, "weight"):
+                    torch.nn.utils.parametrizations.spectral_norm(layer)
+
     def _check_obs_space(self) -> None:
         from gymnasium import spaces
 
@@ -112,19 +140,24 @@ class SmoothPPO(_Smoothing, PPO):
             output (mean action, or action probabilities for a Discrete space), or ``None``.
         smoothness_coef: α.
         temporal_coef: β of CAPS' temporal term on consecutive rollout observations.
+        spectral_norm: spectral normalization of ``mlp_extractor.policy_net``'s and ``action_net``'s layers.
         **ppo_kwargs: every other argument of :class:`stable_baselines3.PPO`.
     """
 
     def __init__(self, policy, env, *, smoothness: SmoothnessRegularizer | None = None,
-                 smoothness_coef: float = 0.0, temporal_coef: float = 0.0, **ppo_kwargs: Any):  # fmt: skip
-        self._init_smoothing(smoothness, smoothness_coef, temporal_coef)
+                 smoothness_coef: float = 0.0, temporal_coef: float = 0.0, spectral_norm: bool = False,
+                 **ppo_kwargs: Any):  # fmt: skip
+        self._init_smoothing(smoothness, smoothness_coef, temporal_coef, spectral_norm)
         self._smooth_log: list = []
         super().__init__(policy, env, **ppo_kwargs)
 
     def _setup_model(self) -> None:
         super()._setup_model()
-        self._smooth_log = []
-        self._check_obs_space()
+        self._setup_smoothing()
+
+    def actor_linears(self) -> list[torch.nn.Linear]:
+        net = self.policy.mlp_extractor.policy_net
+        return [m for m in net.modules() if isinstance(m, torch.nn.Linear)] + [self.policy.action_net]
 
     def _rollout_pairs(self) -> tuple[torch.Tensor, torch.Tensor] | None:
         buf = self.rollout_buffer
@@ -171,19 +204,24 @@ class SmoothSAC(_Smoothing, SAC):
             ``tanh(mean)`` (in ``[-1, 1]``), or ``None``.
         smoothness_coef: α.
         temporal_coef: β of CAPS' temporal term on the replay batch's ``(obs, next_obs)``.
+        spectral_norm: spectral normalization of ``actor.latent_pi``'s and ``actor.mu``'s layers.
         **sac_kwargs: every other argument of :class:`stable_baselines3.SAC`.
     """
 
     def __init__(self, policy, env, *, smoothness: SmoothnessRegularizer | None = None,
-                 smoothness_coef: float = 0.0, temporal_coef: float = 0.0, **sac_kwargs: Any):  # fmt: skip
-        self._init_smoothing(smoothness, smoothness_coef, temporal_coef)
+                 smoothness_coef: float = 0.0, temporal_coef: float = 0.0, spectral_norm: bool = False,
+                 **sac_kwargs: Any):  # fmt: skip
+        self._init_smoothing(smoothness, smoothness_coef, temporal_coef, spectral_norm)
         self._smooth_log: list = []
         super().__init__(policy, env, **sac_kwargs)
 
     def _setup_model(self) -> None:
         super()._setup_model()
-        self._smooth_log = []
-        self._check_obs_space()
+        self._setup_smoothing()
+
+    def actor_linears(self) -> list[torch.nn.Linear]:
+        net = self.actor.latent_pi
+        return [m for m in net.modules() if isinstance(m, torch.nn.Linear)] + [self.actor.mu]
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         if not self.smoothing_active:
