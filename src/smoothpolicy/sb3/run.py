@@ -44,7 +44,7 @@ class SB3Config:
     Attributes:
         env: Gymnasium id (e.g. ``Pendulum-v1``, ``smoothpolicy/Kuka3Reach-v0``).
         algorithm: ``sb3-ppo`` or ``sb3-sac``.
-        steps: total environment steps.
+        steps: total environment steps (on ``--resume``, the new total).
         seed: SB3's seed (it seeds Python's, numpy's and torch's global generators, its own rule) and the
             smoothness term's generator.
         reg: smoothness regularizer on the actor's deterministic action (``smoothness.KINDS``).
@@ -58,6 +58,7 @@ class SB3Config:
         lcp_projections: ``lcp``: 0 exact, m > 0 random projections.
         norm: ``l2`` or ``linf`` ball.
         hidden: actor (and critic) hidden widths (SB3's ``net_arch``).
+        spectral_norm: spectral normalization of the actor's linear layers (``SmoothPPO(spectral_norm=True)``).
         n_steps: PPO: steps per rollout (SB3's default 2048).
         batch_size: mini-batch size; 0 = SB3's default (PPO 64, SAC 256).
         learning_starts: SAC: steps before the first update (SB3's default 100).
@@ -80,6 +81,7 @@ class SB3Config:
     lcp_projections: int = 0
     norm: Literal["l2", "linf"] = "l2"
     hidden: tuple[int, ...] = (64, 64)
+    spectral_norm: bool = False
     n_steps: int = 2048
     batch_size: int = 0
     learning_starts: int = 100
@@ -136,7 +138,19 @@ def _copy_linears(src: list[torch.nn.Linear], dst: list[torch.nn.Linear]) -> Non
 
 
 def to_control_policy(model: Any, extra: dict[str, Any] | None = None) -> ControlPolicy:
-    """The deterministic policy of a (Smooth)PPO or (Smooth)SAC model with Box spaces as a ``ControlPolicy``."""
+    """The deterministic policy of a (Smooth)PPO or (Smooth)SAC model with Box spaces as a ``ControlPolicy``
+    (a spectral-normalized layer is copied as its eval-mode weight ``W / σ̂``)."""
+    training = model.policy.training
+    model.policy.set_training_mode(
+        False
+    )  # a spectral-normalized weight read in training mode would iterate u, v
+    try:
+        return _to_control_policy(model, extra)
+    finally:
+        model.policy.set_training_mode(training)
+
+
+def _to_control_policy(model: Any, extra: dict[str, Any] | None) -> ControlPolicy:
     from stable_baselines3 import SAC
 
     space = model.action_space
@@ -207,10 +221,18 @@ def evaluate_final(policy: ControlPolicy, env_id: str, episodes: int) -> dict[st
 
 @dataclass(frozen=True)
 class SB3Result:
+    """What :func:`train` did: the folder, the deterministic policy, the environment steps done, whether
+    Ctrl-C stopped it, and on ``resume`` whether the continuation is exact (``None`` for a new run)."""
+
     out_dir: Path
     policy: ControlPolicy
     timesteps: int
     interrupted: bool
+    resumed_exactly: bool | None = None
+
+
+# a resumed run may change these (the new total, the final evaluation, the threads); every other field must match
+RESUMABLE_CHANGES = ("steps", "eval_episodes", "torch_threads")
 
 
 def make_model(cfg: SB3Config, env: Any):
@@ -226,7 +248,7 @@ def make_model(cfg: SB3Config, env: Any):
     if cfg.batch_size:
         kw["batch_size"] = cfg.batch_size
     return cls("MlpPolicy", env, smoothness=cfg.regularizer(), smoothness_coef=cfg.coef,
-               temporal_coef=cfg.temporal_coef, seed=cfg.seed, device="cpu", verbose=0,
+               temporal_coef=cfg.temporal_coef, spectral_norm=cfg.spectral_norm, seed=cfg.seed, device="cpu", verbose=0,
                policy_kwargs=dict(net_arch=list(cfg.hidden)), **kw)  # fmt: skip
 
 
@@ -253,27 +275,63 @@ def _check_env(cfg: SB3Config):
     return env
 
 
-def train(cfg: SB3Config, out_dir: str | Path, *, progress: bool = True, verbose: bool = True) -> SB3Result:
-    """Train and write the run folder (see the module docstring). Ctrl-C stops training and still writes the
-    policy and the SB3 model of the last update (``interrupted``)."""
+def train(
+    cfg: SB3Config, out_dir: str | Path, *, resume: bool = False, progress: bool = True, verbose: bool = True
+) -> SB3Result:
+    """Train and write the run folder (see the module docstring).
+
+    A checkpoint (``checkpoint.pt``, :mod:`smoothpolicy.sb3.resume`) is written at the first rollout start
+    after every ``steps / 20`` environment steps, when training ends and on Ctrl-C (which still writes the
+    policy and the SB3 model, ``interrupted``). ``resume=True`` continues the run in ``out_dir`` from it up
+    to ``cfg.steps`` in all (SB3's ``load`` and ``learn(reset_num_timesteps=False)``); the folder must hold
+    an ``cfg.algorithm`` run whose config equals ``cfg`` except for :data:`RESUMABLE_CHANGES`. A
+    continuation from a checkpoint taken right after an episode ended is the uninterrupted run bit for bit
+    (``resumed_exactly``); from mid-episode the environment starts a new episode (its state is in no SB3 file).
+    """
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.monitor import Monitor
 
     from smoothpolicy.runio import progress_bar
+    from smoothpolicy.runs import same_config_except
+    from smoothpolicy.sb3.algorithms import SmoothPPO, SmoothSAC
+    from smoothpolicy.sb3.resume import ResetRecorder, load_model, restore_training_state, training_state
 
-    env = Monitor(_check_env(cfg))  # every check before the folder is made
+    recorder = ResetRecorder(_check_env(cfg))  # every check before the folder is touched
+    env = Monitor(recorder)
     task = task_of_env(cfg.env)
     record = {**cfg.to_json(), **({"task": task} if task else {})}
-    # refuses a folder holding any run; no presets; SB3 trains on the CPU here (device="cpu" below)
-    run = RunFolder(out_dir, cfg.algorithm, record, resume=False, meta={"preset": None, "device": "cpu"})
+    # refuses a folder holding another run (or, on resume, another algorithm or config); SB3 trains on the CPU
+    run = RunFolder(out_dir, cfg.algorithm, record, resume=resume, check=same_config_except(*RESUMABLE_CHANGES),
+                    meta={"preset": None, "device": "cpu"})  # fmt: skip
+    state: dict[str, Any] | None = None
+    if resume:
+        if not run.has_checkpoint():
+            env.close()
+            raise UsageError(
+                f"--resume: {str(run.path)!r} holds no checkpoint.pt to continue from; start a new run without "
+                "--resume in a new folder."
+            )
+        state = run.load_checkpoint()
     threads = torch.get_num_threads()
     torch.set_num_threads(cfg.torch_threads)
-    every, t0 = max(cfg.steps // 50, 1), time.perf_counter()
+    every, ckpt_every, t0 = max(cfg.steps // 50, 1), max(cfg.steps // 20, 1), time.perf_counter()
+    if state is None:
+        model, n_records, exact = make_model(cfg, env), 0, None
+    else:
+        model = load_model(SmoothPPO if cfg.algorithm == "sb3-ppo" else SmoothSAC, state, env)
+        restore_training_state(model, state, recorder)
+        n_records = int(state["metrics_records"])
+        run.truncate_metrics(n_records)  # the records after the checkpoint are written again
+        exact = False
+
+    def checkpoint() -> None:
+        run.save_checkpoint(training_state(model, recorder, metrics_records=n_records))
 
     class _Log(BaseCallback):
         def __init__(self) -> None:
             super().__init__()
             self.returns: list[float] = []
+            self.last_ckpt = int(model.num_timesteps)
             self.bar = progress_bar(
                 total=cfg.steps,
                 desc=f"{cfg.algorithm} {cfg.env}",
@@ -281,29 +339,45 @@ def train(cfg: SB3Config, out_dir: str | Path, *, progress: bool = True, verbose
                 unit="step",
                 leave=True,
             )
+            self.bar.update(int(model.num_timesteps))
+
+        def _on_training_start(self) -> None:
+            nonlocal exact
+            if state is not None:  # the first reset replayed the checkpoint's last reset: same observation?
+                exact = bool(np.array_equal(np.asarray(self.model._last_obs), state["last_obs"].numpy()))
+
+        def _on_rollout_start(self) -> None:  # between SB3's updates: a consistent state to continue from
+            if self.num_timesteps - self.last_ckpt >= ckpt_every:
+                checkpoint()
+                self.last_ckpt = self.num_timesteps
 
         def _on_step(self) -> bool:
+            nonlocal n_records
             self.bar.update(1)
             for info in self.locals.get("infos", []):
                 if info.get("episode") is not None:
                     self.returns.append(float(info["episode"]["r"]))
             if self.num_timesteps % every == 0:
-                run.log({"timesteps": int(self.num_timesteps),
+                n_records += 1
+                run.log({"iteration": n_records, "timesteps": int(self.num_timesteps),
                          "ep_return_mean": float(np.mean(self.returns)) if self.returns else None,
                          "episodes": len(self.returns), "smoothness": self.model.smoothness_last,
                          "time": time.perf_counter() - t0}, tensorboard=False)  # fmt: skip
                 self.returns = []
             return True
 
-    model = make_model(cfg, env)
     log, interrupted = _Log(), False
+    remaining = cfg.steps - int(model.num_timesteps)
     try:
-        model.learn(total_timesteps=cfg.steps, callback=log, progress_bar=False)
+        if remaining > 0:
+            model.learn(total_timesteps=remaining, callback=log, progress_bar=False,
+                        reset_num_timesteps=state is None)  # fmt: skip
     except KeyboardInterrupt:
         interrupted = True
     finally:
         log.bar.close()
         torch.set_num_threads(threads)
+    checkpoint()
     extra = {
         "algorithm": cfg.algorithm,
         "reg": cfg.reg,
@@ -319,8 +393,12 @@ def train(cfg: SB3Config, out_dir: str | Path, *, progress: bool = True, verbose
     if cfg.eval_episodes > 0 and not interrupted:
         run.write_json(eval_file_name("final"), evaluate_final(policy, cfg.env, cfg.eval_episodes))
     if verbose:
-        state = "interrupted" if interrupted else "finished"
-        print(
-            f"[{cfg.algorithm}] {state} after {model.num_timesteps} steps; run folder {run.path}", flush=True
+        state_word = "interrupted" if interrupted else "finished"
+        how = (
+            ""
+            if exact is None
+            else (" (resumed exactly)" if exact else " (resumed; a new episode at the resume)")
         )
-    return SB3Result(run.path, policy, int(model.num_timesteps), interrupted)
+        print(f"[{cfg.algorithm}] {state_word} after {model.num_timesteps} steps{how}; run folder {run.path}",
+              flush=True)  # fmt: skip
+    return SB3Result(run.path, policy, int(model.num_timesteps), interrupted, exact)
