@@ -466,12 +466,16 @@ def _add_train_sb3(tsub: argparse._SubParsersAction, name: str) -> None:
         name, help=f"Stable-Baselines3 {algo} with a smoothness term on the actor (any Gymnasium env)",
         formatter_class=_Formatter,
         description=f"Train Smooth{algo} (SB3 {algo} + coef x the --reg regularizer + temporal-coef x CAPS' "
-        "temporal term on the actor's deterministic action) and write a run folder (config.json, metrics.jsonl, "
+        "temporal term on the actor's deterministic action; --spectral-norm true normalizes the actor's linear layers) "
+        "and write a run folder (config.json, metrics.jsonl, "
         "policy.pt, sb3_model.zip) that load_policy and export accept, and evaluate for a smoothpolicy task env.",
-        epilog=f"example:\n  smoothpolicy train {name} --env Pendulum-v1 --reg lcp --coef 0.1 --steps 20000 "
-        f"--out runs/pendulum-{name}-lcp",
+        epilog=f"examples:\n  smoothpolicy train {name} --env Pendulum-v1 --reg lcp --coef 0.1 --steps 20000 "
+        f"--out runs/pendulum-{name}-lcp\n  smoothpolicy train {name} --env Pendulum-v1 --reg lcp --coef 0.1 --steps "
+        f"40000 --out runs/pendulum-{name}-lcp --resume   # continue to 40000 steps in all",
     )  # fmt: skip
     _add_run_options(p, SB3Config, ("algorithm",), ())
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint up to "
+                   "--steps in all (the other options as the run's)")  # fmt: skip
     p.set_defaults(func=_cmd_train_sb3, config=sb3_config, algorithm_name=name)
 
 
@@ -485,8 +489,10 @@ def sb3_config(args: argparse.Namespace):
 def _cmd_train_sb3(args: argparse.Namespace) -> int:
     from smoothpolicy.sb3.run import train
 
-    result = train(sb3_config(args), args.out, progress=not args.no_progress)
+    result = train(sb3_config(args), args.out, resume=args.resume, progress=not args.no_progress)
     print(f"policy:  {result.out_dir / 'policy.pt'}  (SB3 model: {result.out_dir / 'sb3_model.zip'})")
+    if result.interrupted:
+        print(f"interrupted after {result.timesteps} steps; continue with --resume.", file=sys.stderr)
     return 130 if result.interrupted else 0
 
 

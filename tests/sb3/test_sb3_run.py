@@ -17,7 +17,7 @@ from smoothpolicy.sb3 import SmoothPPO, SmoothSAC
     "algo, reg, extra",
     [
         ("sb3-ppo", "lcp", ["--n-steps", "64", "--batch-size", "32"]),
-        ("sb3-sac", "caps-spatial", ["--learning-starts", "50"]),
+        ("sb3-sac", "caps-spatial", ["--learning-starts", "50", "--spectral-norm", "true"]),
     ],
 )
 def test_cli_run_folder_policy_matches_sb3_and_exports(tmp_path, algo, reg, extra):
@@ -40,6 +40,8 @@ def test_cli_run_folder_policy_matches_sb3_and_exports(tmp_path, algo, reg, extr
     np.testing.assert_allclose(policy(obs), want, rtol=1e-5, atol=1e-5)
     jac = torch.func.vmap(torch.func.jacrev(policy.unclamped))(torch.as_tensor(obs))
     assert float(torch.linalg.matrix_norm(jac.detach(), 2).max()) <= lipschitz_bound(policy)
+    if "--spectral-norm" in extra:  # each layer W/σ̂ has norm <= 1 + 5e-3; tanh is 1-Lipschitz; bounds [-2, 2]
+        assert lipschitz_bound(policy) <= 2.0 * (1 + 5e-3) ** 3
     ev = json.loads((out / "eval-final.json").read_text())
     assert ev["split"] == "test" and len(ev["episodes"]["return"]) == 2
     assert ev["lipschitz_bound"] == pytest.approx(lipschitz_bound(policy), rel=1e-12)
@@ -89,3 +91,135 @@ def test_bad_input_exits_2_before_any_work(tmp_path, capsys, args, word):
     out = tmp_path / "bad"
     assert main(["train", "sb3-ppo", "--steps", "10", "--no-progress", "--out", str(out), *args]) == 2
     assert word in capsys.readouterr().err and not out.exists()
+
+
+# --- --resume ------------------------------------------------------------------------------------------
+# Pendulum-v1 episodes are 200 steps; with n_steps = 200 every PPO rollout starts right after an episode ended,
+# the point where a checkpoint holds everything the rest of the run depends on (sb3/resume.py).
+PPO_RESUME = ["--n-steps", "200", "--batch-size", "50"]
+SAC_RESUME = ["--learning-starts", "50", "--batch-size", "32"]
+COMMON = ["--env", "Pendulum-v1", "--hidden", "16,16", "--reg", "lcp", "--coef", "0.1", "--spectral-norm", "true",
+          "--eval-episodes", "0", "--no-progress"]  # fmt: skip
+
+
+def _train(algo, out, steps, extra, *more):
+    return main(["train", algo, *COMMON, *extra, "--steps", str(steps), "--out", str(out), *more])
+
+
+def _params(out, algo):
+    model = (SmoothPPO if algo == "sb3-ppo" else SmoothSAC).load(out / "sb3_model.zip")
+    return model, model.policy.state_dict()
+
+
+def _bitwise(a, b) -> bool:
+    return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+def _metrics(out):
+    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    return [{k: v for k, v in r.items() if k != "time"} for r in rows]
+
+
+class _Crash(Exception):
+    pass
+
+
+def _crash_on_update(monkeypatch, cls, n, exc):
+    calls = {"n": 0}
+    original = cls.train
+
+    def train(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == n:
+            raise exc
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(cls, "train", train)
+
+
+def test_ppo_crash_then_resume_is_the_uninterrupted_run_bit_for_bit(tmp_path, monkeypatch, capsys):
+    full, cut = tmp_path / "full", tmp_path / "cut"
+    assert _train("sb3-ppo", full, 800, PPO_RESUME) == 0
+    _crash_on_update(monkeypatch, SmoothPPO, 3, _Crash())  # dies in the update after 600 steps
+    with pytest.raises(_Crash):
+        _train("sb3-ppo", cut, 800, PPO_RESUME)
+    monkeypatch.undo()
+    assert (
+        torch.load(cut / "checkpoint.pt", weights_only=True)["num_timesteps"] == 400
+    )  # the last rollout start
+    assert len(_metrics(cut)) > 25  # records up to 600 steps were written after that checkpoint
+    capsys.readouterr()
+    assert _train("sb3-ppo", cut, 800, PPO_RESUME, "--resume") == 0
+    assert "resumed exactly" in capsys.readouterr().out
+    (a, pa), (b, pb) = _params(full, "sb3-ppo"), _params(cut, "sb3-ppo")
+    assert _bitwise(pa, pb) and (a.num_timesteps, a._n_updates) == (b.num_timesteps, b._n_updates) == (
+        800,
+        40,
+    )
+    assert _metrics(cut) == _metrics(full)  # the records after the checkpoint replaced, not duplicated
+    assert torch.equal(torch.load(full / "policy.pt", weights_only=True)["state_dict"]["net.net.0.weight"],
+                       torch.load(cut / "policy.pt", weights_only=True)["state_dict"]["net.net.0.weight"])  # fmt: skip
+
+
+def test_sac_shorter_run_then_resume_is_the_longer_run_bit_for_bit(tmp_path, monkeypatch):
+    import smoothpolicy.sb3.resume as resume
+
+    full, short, plain = tmp_path / "full", tmp_path / "short", tmp_path / "plain"
+    assert _train("sb3-sac", full, 400, SAC_RESUME) == 0
+    for out in (short, plain):
+        assert _train("sb3-sac", out, 200, SAC_RESUME) == 0
+    saved = torch.load(short / "checkpoint.pt", weights_only=True)
+    assert saved["replay"]["observations"].shape[0] == saved["replay_pos"] == 200
+    assert _train("sb3-sac", short, 400, SAC_RESUME, "--resume") == 0
+    (a, pa), (b, pb) = _params(full, "sb3-sac"), _params(short, "sb3-sac")
+    assert _bitwise(pa, pb) and a._n_updates == b._n_updates == 350
+    # the control: SB3's load + learn(reset_num_timesteps=False) alone (RNG re-seeded, replay buffer empty)
+    monkeypatch.setattr(resume, "restore_training_state", lambda model, state, recorder: None)
+    assert _train("sb3-sac", plain, 400, SAC_RESUME, "--resume") == 0
+    assert not _bitwise(pa, _params(plain, "sb3-sac")[1])
+
+
+def test_ctrl_c_saves_and_a_mid_episode_resume_finishes_the_run(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "cc"
+    extra = ["--n-steps", "64", "--batch-size", "32"]
+    _crash_on_update(monkeypatch, SmoothPPO, 2, KeyboardInterrupt())  # Ctrl-C in the update after 128 steps
+    assert _train("sb3-ppo", out, 256, extra) == 130
+    monkeypatch.undo()
+    assert "continue with --resume" in capsys.readouterr().err
+    assert {"checkpoint.pt", "policy.pt", "sb3_model.zip"} <= {p.name for p in out.iterdir()}
+    assert torch.load(out / "checkpoint.pt", weights_only=True)["num_timesteps"] == 128
+    assert _train("sb3-ppo", out, 256, extra, "--resume") == 0
+    assert "a new episode at the resume" in capsys.readouterr().out  # 128 is mid-episode: not exact
+    model, _ = _params(out, "sb3-ppo")
+    assert (
+        model.num_timesteps == 256 and model._n_updates == 3 * 10
+    )  # PPO updates 1, 3, 4 (2 ran into Ctrl-C)
+    steps = [r["timesteps"] for r in _metrics(out)]
+    assert steps == sorted(set(steps)) and steps[-1] == 255
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["config"]["steps"] == 256
+
+
+@pytest.mark.parametrize(
+    "first, again, word",
+    [
+        ("sb3-sac", ["--coef", "0.1"], "holds a sb3-sac run, not sb3-ppo"),
+        ("sb3-ppo", ["--coef", "0.2"], "['coef']"),
+        ("sb3-ppo", ["--coef", "0.1", "--spectral-norm", "false"], "['spectral_norm']"),
+        (None, ["--coef", "0.1"], "no run to resume"),
+        ("sb3-ppo", ["--coef", "0.1", "--steps", "16"], "below the 32 steps"),
+    ],
+)
+def test_resume_refuses_another_algorithm_or_config_with_exit_2(tmp_path, capsys, first, again, word):
+    out = tmp_path / "run"
+    common = ["--env", "Pendulum-v1", "--hidden", "8", "--reg", "lcp", "--eval-episodes", "0", "--no-progress",
+              "--n-steps", "32", "--batch-size", "32", "--learning-starts", "16", "--spectral-norm", "true"]  # fmt: skip
+    if first:
+        assert main(["train", first, *common, "--coef", "0.1", "--steps", "32", "--out", str(out)]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()} if out.exists() else None
+    capsys.readouterr()
+    rc = main(["train", "sb3-ppo", *common, "--steps", "64", "--out", str(out), "--resume", *again])
+    err = capsys.readouterr().err
+    assert rc == 2 and word in err and err.count(". ") <= 1, err
+    after = {p.name: p.read_bytes() for p in out.iterdir()} if out.exists() else None
+    assert after == before  # nothing touched

@@ -2,10 +2,12 @@
 smoothpolicy run folder.
 
 The folder (through :mod:`smoothpolicy.runs`) holds ``config.json`` (this module's :class:`SB3Config`),
-``metrics.jsonl`` (one record every ``steps / 50`` environment steps: ``timesteps``, ``ep_return_mean`` of the
-episodes finished since the last record, ``episodes``, ``smoothness`` = the last update's ``train/smoothness``,
-``time``), ``policy.pt`` and ``sb3_model.zip`` (SB3's own ``save``; ``SmoothPPO.load`` / ``SmoothSAC.load`` read
-it), and ``eval-final.json`` (:func:`evaluate_final`, on the test split's episode seeds). ``policy.pt`` is the actor's deterministic policy copied into a smoothpolicy ``ControlPolicy`` (so
+``metrics.jsonl`` (one record every ``steps / 50`` environment steps: ``iteration`` (the record's number),
+``timesteps``, ``ep_return_mean`` of the episodes finished since the last record, ``episodes``, ``smoothness``
+= the last update's ``train/smoothness``, ``time``), ``policy.pt`` and ``sb3_model.zip`` (SB3's own ``save``;
+``SmoothPPO.load`` / ``SmoothSAC.load`` read it), ``checkpoint.pt`` (what ``--resume`` continues from,
+:mod:`smoothpolicy.sb3.resume`) and ``eval-final.json`` (:func:`evaluate_final`, on the test split's episode
+seeds). ``policy.pt`` is the actor's deterministic policy copied into a smoothpolicy ``ControlPolicy`` (so
 ``load_policy`` and ``export`` accept the folder): PPO, the mean network clamped to the action bounds as
 SB3's ``predict`` clips; SAC, the mean network, ``tanh`` and the rescaling to the bounds (``squash``). For an
 environment that is a smoothpolicy task (``smoothpolicy/<Name>-v0``) ``config.json`` also names the ``task``, so
@@ -300,18 +302,26 @@ def train(
     env = Monitor(recorder)
     task = task_of_env(cfg.env)
     record = {**cfg.to_json(), **({"task": task} if task else {})}
-    # refuses a folder holding another run (or, on resume, another algorithm or config); SB3 trains on the CPU
-    run = RunFolder(out_dir, cfg.algorithm, record, resume=resume, check=same_config_except(*RESUMABLE_CHANGES),
-                    meta={"preset": None, "device": "cpu"})  # fmt: skip
+    differ = same_config_except(*RESUMABLE_CHANGES)
     state: dict[str, Any] | None = None
-    if resume:
-        if not run.has_checkpoint():
+    if resume:  # every check before anything in the folder changes: its algorithm, config, checkpoint, steps
+        saved = RunFolder(out_dir, cfg.algorithm, None, resume=True, check=lambda old, _: differ(old, record))
+        if not saved.has_checkpoint():
             env.close()
             raise UsageError(
-                f"--resume: {str(run.path)!r} holds no checkpoint.pt to continue from; start a new run without "
+                f"--resume: {str(saved.path)!r} holds no checkpoint.pt to continue from; start a new run without "
                 "--resume in a new folder."
             )
-        state = run.load_checkpoint()
+        state = saved.load_checkpoint()
+        if cfg.steps < int(state["num_timesteps"]):
+            env.close()
+            raise UsageError(
+                f"--steps {cfg.steps} is below the {int(state['num_timesteps'])} steps the run in "
+                f"{str(saved.path)!r} already did; give the new total."
+            )
+    # refuses a folder holding another run (or, on resume, another algorithm or config); SB3 trains on the CPU
+    run = RunFolder(out_dir, cfg.algorithm, record, resume=resume, check=differ,
+                    meta={"preset": None, "device": "cpu"})  # fmt: skip
     threads = torch.get_num_threads()
     torch.set_num_threads(cfg.torch_threads)
     every, ckpt_every, t0 = max(cfg.steps // 50, 1), max(cfg.steps // 20, 1), time.perf_counter()
@@ -322,7 +332,7 @@ def train(
         restore_training_state(model, state, recorder)
         n_records = int(state["metrics_records"])
         run.truncate_metrics(n_records)  # the records after the checkpoint are written again
-        exact = False
+        exact = None
 
     def checkpoint() -> None:
         run.save_checkpoint(training_state(model, recorder, metrics_records=n_records))
@@ -368,6 +378,9 @@ def train(
 
     log, interrupted = _Log(), False
     remaining = cfg.steps - int(model.num_timesteps)
+    if remaining <= 0 and verbose:
+        print(f"[{cfg.algorithm}] the run already has {model.num_timesteps} steps (--steps {cfg.steps}); "
+              "nothing to train", flush=True)  # fmt: skip
     try:
         if remaining > 0:
             model.learn(total_timesteps=remaining, callback=log, progress_bar=False,
