@@ -12,6 +12,7 @@ from stable_baselines3.common.monitor import Monitor
 
 from smoothpolicy.sb3 import SmoothSAC
 from smoothpolicy.sb3.resume import ResetRecorder, load_model, restore_training_state, training_state
+from smoothpolicy.smoothness import SmoothnessRegularizer
 
 
 def test_the_recorder_changes_nothing_for_sb3():
@@ -42,7 +43,8 @@ def test_a_recorded_reset_replays_seeded_and_unseeded():
 def test_a_checkpoint_loads_weights_only_and_restores_the_generators():
     rec = ResetRecorder(gym.make("Pendulum-v1"))
     model = SmoothSAC("MlpPolicy", Monitor(rec), learning_starts=20, batch_size=16, seed=1, device="cpu",
-                      policy_kwargs=dict(net_arch=[8]), temporal_coef=0.1).learn(40)  # fmt: skip
+                      policy_kwargs=dict(net_arch=[8]), smoothness=SmoothnessRegularizer("caps-spatial"),
+                      smoothness_coef=0.1).learn(40)  # fmt: skip
     buf = io.BytesIO()
     torch.save(training_state(model, rec, metrics_records=0), buf)
     buf.seek(0)
@@ -51,6 +53,9 @@ def test_a_checkpoint_loads_weights_only_and_restores_the_generators():
     rec2 = ResetRecorder(gym.make("Pendulum-v1"))
     back = load_model(SmoothSAC, state, Monitor(rec2))
     restore_training_state(back, state, rec2)
+    gen = back._generator().get_state()  # the Gaussian neighbours' generator: advanced by training, restored
+    assert torch.equal(gen, model._generator().get_state())
+    assert not torch.equal(gen, torch.Generator().manual_seed(model._generator().initial_seed()).get_state())
     assert torch.equal(torch.rand(3), draws[0]) and np.array_equal(np.random.rand(3), draws[1])  # noqa: NPY002
     rb, rb2 = model.replay_buffer, back.replay_buffer
     assert rb2.pos == rb.pos == 40 and np.array_equal(rb2.observations[:40], rb.observations[:40])
