@@ -143,9 +143,8 @@ def to_control_policy(model: Any, extra: dict[str, Any] | None = None) -> Contro
     """The deterministic policy of a (Smooth)PPO or (Smooth)SAC model with Box spaces as a ``ControlPolicy``
     (a spectral-normalized layer is copied as its eval-mode weight ``W / σ̂``)."""
     training = model.policy.training
-    model.policy.set_training_mode(
-        False
-    )  # a spectral-normalized weight read in training mode would iterate u, v
+    # eval mode: a spectral-normalized weight read in training mode would run a power-iteration step on u, v
+    model.policy.set_training_mode(False)
     try:
         return _to_control_policy(model, extra)
     finally:
@@ -250,8 +249,8 @@ def make_model(cfg: SB3Config, env: Any):
     if cfg.batch_size:
         kw["batch_size"] = cfg.batch_size
     return cls("MlpPolicy", env, smoothness=cfg.regularizer(), smoothness_coef=cfg.coef,
-               temporal_coef=cfg.temporal_coef, spectral_norm=cfg.spectral_norm, seed=cfg.seed, device="cpu", verbose=0,
-               policy_kwargs=dict(net_arch=list(cfg.hidden)), **kw)  # fmt: skip
+               temporal_coef=cfg.temporal_coef, spectral_norm=cfg.spectral_norm, seed=cfg.seed, device="cpu",
+               verbose=0, policy_kwargs=dict(net_arch=list(cfg.hidden)), **kw)  # fmt: skip
 
 
 def _check_env(cfg: SB3Config):
@@ -407,11 +406,7 @@ def train(
         run.write_json(eval_file_name("final"), evaluate_final(policy, cfg.env, cfg.eval_episodes))
     if verbose:
         state_word = "interrupted" if interrupted else "finished"
-        how = (
-            ""
-            if exact is None
-            else (" (resumed exactly)" if exact else " (resumed; a new episode at the resume)")
-        )
+        how = {None: "", True: " (resumed exactly)", False: " (resumed; a new episode at the resume)"}[exact]
         print(f"[{cfg.algorithm}] {state_word} after {model.num_timesteps} steps{how}; run folder {run.path}",
               flush=True)  # fmt: skip
     return SB3Result(run.path, policy, int(model.num_timesteps), interrupted, exact)
