@@ -13,6 +13,7 @@ from smoothpolicy import cli
 from smoothpolicy.reporting import sci
 from smoothpolicy.reproduce import EXPERIMENTS, check_commands, describe, is_done, plan
 from smoothpolicy.reproduce.registry import DISTURBANCES, robustness_eval
+from smoothpolicy.reproduce.runner import stale_changes
 from smoothpolicy.runio import UsageError
 
 PRESETS = [(name, p) for name, exp in EXPERIMENTS.items() for p in exp.preset_names]
@@ -170,6 +171,9 @@ def test_tiny_cartpole_end_to_end_then_rerun_skips(tmp_path, capsys):
 
     p = plan("veronica-cartpole", "tiny", runs_root=runs, reports_root=reports)
     assert all(is_done(s) for s in p.steps)
+    # the config.json the real training wrote is the config its command builds: not stale
+    checked = check_commands(p, cli.build_parser())
+    assert checked.configs and not any(stale_changes(checked, s) for s in p.steps)
     watched = [s.record for s in p.steps] + [s.path / "policy.pt" for s in p.steps if s.kind == "train"]
     watched += [f for s in p.steps if s.kind == "evaluate" for f in s.done_files]
     before = {f: f.stat().st_mtime_ns for f in watched}

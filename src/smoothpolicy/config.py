@@ -143,6 +143,29 @@ def apply_overrides(config: Any, overrides: Mapping[str, Any]) -> Any:
     return config
 
 
+def field_defaults(cls: type) -> dict[str, Any]:
+    """The default of every field of the config class ``cls`` as JSON (nested configs as dicts; tuples as
+    lists); fields without a default are left out. What a ``config.json`` written before a field existed
+    stands for: a field is added with the default that keeps the earlier behaviour."""
+    import json
+
+    out: dict[str, Any] = {}
+    hints = _hints(cls)
+    for f in dataclasses.fields(cls):
+        if dataclasses.is_dataclass(hints[f.name]):
+            out[f.name] = field_defaults(hints[f.name])
+        elif f.default is not dataclasses.MISSING:
+            out[f.name] = json.loads(json.dumps(f.default, default=list))
+        elif f.default_factory is not dataclasses.MISSING:
+            value = f.default_factory()
+            out[f.name] = json.loads(
+                json.dumps(
+                    dataclasses.asdict(value) if dataclasses.is_dataclass(value) else value, default=list
+                )
+            )
+    return out
+
+
 # ------------------------------------------------------------------------------------ validation
 def check(
     config: Any,
@@ -295,6 +318,7 @@ __all__ = [
     "add_options",
     "apply_overrides",
     "check",
+    "field_defaults",
     "field_docs",
     "leaf_fields",
     "option_name",

@@ -185,6 +185,15 @@ def config_json(algorithm: str, config: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
+def config_dict(config: Any) -> dict[str, Any]:
+    """A config object as its trainer writes it into ``config.json``: its ``to_json()`` where it has one,
+    else ``dataclasses.asdict``, as JSON (tuples as lists)."""
+    import dataclasses
+
+    data = config.to_json() if hasattr(config, "to_json") else dataclasses.asdict(config)
+    return json.loads(json.dumps(data, default=list))
+
+
 def same_config_except(*keys: str) -> Callable[[dict[str, Any], dict[str, Any]], list[str]]:
     """A resume check: the names of the fields that differ between the saved and the new config, ignoring
     ``keys`` (dotted for nested fields, e.g. ``trpo.iterations``)."""
@@ -205,6 +214,67 @@ def same_config_except(*keys: str) -> Callable[[dict[str, Any], dict[str, Any]],
         return sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
 
     return differ
+
+
+@dataclass(frozen=True)
+class FieldChange:
+    """A config field whose value in a run folder's ``config.json`` differs from the value asked for now.
+
+    Attributes:
+        name: the field (dotted for nested fields, e.g. ``trpo.batch_size``).
+        saved: the value the run was trained with (its default where ``config.json`` has no such field).
+        now: the value asked for now.
+        recorded: whether ``config.json`` holds the field (``False``: it was written before the field existed,
+            and ``saved`` is the field's default).
+    """
+
+    name: str
+    saved: Any
+    now: Any
+    recorded: bool = True
+
+    def __str__(self) -> str:
+        saved = json.dumps(self.saved) if not isinstance(self.saved, str) else self.saved
+        now = json.dumps(self.now) if not isinstance(self.now, str) else self.now
+        return f"{self.name}: {saved}{'' if self.recorded else ' (default, not recorded)'} \u2192 {now}"
+
+
+def config_changes(
+    saved: Mapping[str, Any],
+    now: Mapping[str, Any],
+    *,
+    defaults: Mapping[str, Any] | None = None,
+    ignore: tuple[str, ...] = (),
+) -> list[FieldChange]:
+    """The fields of ``now`` (a config as JSON) whose value differs from ``saved`` (a run folder's config).
+
+    A field ``saved`` lacks (a folder written before the field existed) stands for its default in
+    ``defaults`` and differs only if ``now`` holds another value; a field only ``saved`` holds (one the config
+    no longer has, or a record the writer adds beside the config, such as SB3's ``task``) is not compared.
+    ``ignore`` names top-level fields that are not compared; nested configs are compared field by field.
+    """
+    defaults = defaults or {}
+    out: list[FieldChange] = []
+
+    def walk(a: Mapping[str, Any], b: Mapping[str, Any], d: Mapping[str, Any], prefix: str) -> None:
+        for key in sorted(b):
+            if not prefix and key in ignore:
+                continue
+            value = b[key]
+            if key not in a:
+                if key in d and d[key] != value:
+                    out.append(FieldChange(prefix + key, d[key], value, recorded=False))
+                elif key not in d:
+                    out.append(FieldChange(prefix + key, None, value, recorded=False))
+            elif isinstance(value, dict) and isinstance(a[key], dict):
+                sub = d.get(key)
+                walk(a[key], value, sub if isinstance(sub, dict) else {}, f"{prefix}{key}.")
+            elif a[key] != value:
+                out.append(FieldChange(prefix + key, a[key], value))
+
+    walk(json.loads(json.dumps(dict(saved), default=list)), json.loads(json.dumps(dict(now), default=list)),
+         defaults, "")  # fmt: skip
+    return out
 
 
 class RunFolder:
@@ -413,8 +483,11 @@ __all__ = [
     "POLICY",
     "POLICY_LAST",
     "SCHEMAS",
+    "FieldChange",
     "RunFolder",
     "RunRecord",
+    "config_changes",
+    "config_dict",
     "config_json",
     "eval_file_name",
     "is_run",

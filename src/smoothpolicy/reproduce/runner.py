@@ -9,6 +9,16 @@ Ctrl-C reaches the child too (same process group); the runner waits for it to sa
 A step is *done* when its record (``<folder>/.steps/<id>.json``, written after the command exits 0) holds
 the same command and its output files exist; a rerun skips it. A training step that was interrupted is
 continued with ``--resume`` when its folder has ``checkpoint.pt``, else started again from an empty folder.
+
+The same command can mean another configuration once a preset changes (``--preset quick`` is a name, not
+the values behind it). So a training folder that holds a run (finished, or a checkpoint to resume) is
+also compared with the config its command builds now (:func:`check_commands` builds it), field by field
+(:func:`smoothpolicy.runs.config_changes`), leaving out :data:`RESOURCE_FIELDS`; a field its
+``config.json`` lacks counts as the field's default. A difference makes the step *stale*: ``--dry-run``
+shows it with the changed fields, and a run refuses to start (exit 2, nothing touched) unless
+``retrain_stale`` (``--retrain-stale``) moves the folder aside to ``<folder>.stale-<n>`` (its record
+to ``<record>.stale-<n>.json``) and trains it again. Records carry no digest of the config: the folder's
+``config.json`` is what is compared, so records of every version stay valid.
 """
 
 from __future__ import annotations
@@ -24,7 +34,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
@@ -35,6 +45,24 @@ from smoothpolicy.reproduce.spec import Experiment, ExperimentSpec, Run, format_
 from smoothpolicy.runio import UsageError, atomic_write_json
 
 RECORDS = ".steps"
+# Config fields that say where and how fast a run trains, not what it computes (up to the order of
+# floating-point reductions): trajectory-optimization workers and backend, the Ray address, the torch device
+# and thread count. A folder trained with other values of these is not stale.
+RESOURCE_FIELDS = ("workers", "backend", "address", "device", "torch_threads")
+
+
+@dataclass(frozen=True)
+class BuiltConfig:
+    """The config a training step's command builds now (:func:`check_commands`), as JSON.
+
+    Attributes:
+        config: the config as its trainer writes it into ``config.json`` (:func:`smoothpolicy.runs.config_dict`).
+        defaults: every field's default (:func:`smoothpolicy.config.field_defaults`): what a field that an
+            older ``config.json`` lacks stands for.
+    """
+
+    config: dict
+    defaults: dict
 
 
 @dataclass(frozen=True)
@@ -87,6 +115,8 @@ class Plan:
     report_dir: Path
     run_paths: tuple[tuple[tuple[str, int | None], Path], ...]
     split: str = "test"  # the evaluation split of the evaluate/compare steps and the report
+    # record -> the config the training step's command builds now (filled by check_commands)
+    configs: dict[Path, BuiltConfig] = field(default_factory=dict, compare=False)
 
     def run_path(self, name: str, seed: int | None) -> Path:
         paths = dict(self.run_paths)
@@ -326,13 +356,83 @@ def is_done(step: Step) -> bool:
     return all(dep.exists() and dep.stat().st_mtime_ns <= mtime for dep in step.after)
 
 
-def check_commands(p: Plan, parser: argparse.ArgumentParser) -> None:
+def _holds_run(step: Step) -> bool:
+    """The training folder holds a run the step would keep: a finished one (done) or one to resume."""
+    if step.kind != "train" or not (step.path / run_files.CONFIG).is_file():
+        return False
+    return is_done(step) or (step.resumable and (step.path / run_files.CHECKPOINT).exists())
+
+
+def stale_changes(p: Plan, step: Step) -> list[run_files.FieldChange]:
+    """The config fields in which the run in a training step's folder differs from what its command builds
+    now (none: not stale, not a training step, nothing in its folder to keep, or no config built)."""
+    built = p.configs.get(step.record)
+    if built is None or not _holds_run(step):
+        return []
+    saved = run_files.open_run(step.path).config
+    return run_files.config_changes(saved, built.config, defaults=built.defaults, ignore=RESOURCE_FIELDS)
+
+
+def _changes_text(changes: Sequence[run_files.FieldChange]) -> str:
+    return ", ".join(map(str, changes))
+
+
+def stale_folder(path: Path) -> Path:
+    """Where ``--retrain-stale`` moves a stale folder: ``<folder>.stale-<n>``, the first ``n >= 1`` free."""
+    n = 1
+    while path.with_name(f"{path.name}.stale-{n}").exists():
+        n += 1
+    return path.with_name(f"{path.name}.stale-{n}")
+
+
+def check_stale(
+    p: Plan, *, retrain_stale: bool = False, echo: Callable[[str], None] = lambda s: None
+) -> list[Step]:
+    """Refuse a plan with stale training folders, or (``retrain_stale``) move each aside to
+    :func:`stale_folder` (its record beside it in ``.steps/``) so that it trains again. Returns the stale steps.
+
+    Raises:
+        UsageError: a stale folder and not ``retrain_stale`` (one sentence; nothing is touched).
+    """
+    stale = [(s, c) for s in p.steps if s.kind == "train" for c in [stale_changes(p, s)] if c]
+    if stale and not retrain_stale:
+        step, changes = stale[0]
+        more = f" (and {len(stale) - 1} more stale folders: see --dry-run)" if len(stale) > 1 else ""
+        raise UsageError(
+            f"run folder {str(step.path)!r} was trained with another config than its command builds now "
+            f"({_changes_text(changes)}){more}; remove the folder and its record {str(step.record)!r} to "
+            f"train it again, or pass --retrain-stale to move it aside to {str(stale_folder(step.path))!r} and "
+            "train it again."
+        )
+    for step, changes in stale:
+        dest = stale_folder(step.path)
+        step.path.rename(dest)
+        if step.record.exists():
+            step.record.rename(
+                step.record.with_name(f"{step.record.stem}.{dest.name.rsplit('.', 1)[1]}.json")
+            )
+        echo(f"{step.name}: stale ({_changes_text(changes)}); moved to {dest}, training it again")
+    return [s for s, _ in stale]
+
+
+def check_commands(p: Plan, parser: argparse.ArgumentParser) -> Plan:
     """Parse every step's command with ``parser`` (the caller's: ``smoothpolicy.cli.build_parser()``, so
     that this package never imports the CLI) and build each training step's config (``args.config``).
+
+    Returns:
+        ``p`` with :attr:`Plan.configs`: the config each training step builds now, as JSON, for the stale
+        check (:func:`stale_changes`). A ``--match-samples`` step builds its config from the run it matches,
+        so only once that run has finished (and its config is built with its output silenced).
 
     Raises:
         UsageError: a command does not parse or its configuration is invalid (a registry bug).
     """
+    import contextlib
+    import io
+
+    from smoothpolicy.config import field_defaults
+
+    configs: dict[Path, BuiltConfig] = {}
     for step in p.steps:
         argv = list(step.argv) + (["--resume"] if step.resumable else [])
         try:
@@ -341,8 +441,19 @@ def check_commands(p: Plan, parser: argparse.ArgumentParser) -> None:
             raise UsageError(
                 f"step {step.name!r}: `{step.command}` does not parse (exit {exc.code})."
             ) from None
-        if callable(getattr(args, "config", None)) and "--match-samples" not in argv:
-            args.config(args)
+        if not callable(getattr(args, "config", None)):
+            continue
+        if "--match-samples" in argv:
+            matched = Path(argv[argv.index("--match-samples") + 1])
+            if not (matched / run_files.METRICS).is_file():
+                continue  # built once the matched run has finished
+            with contextlib.redirect_stdout(io.StringIO()):
+                cfg = args.config(args)
+        else:
+            cfg = args.config(args)
+        if step.kind == "train":
+            configs[step.record] = BuiltConfig(run_files.config_dict(cfg), field_defaults(type(cfg)))
+    return replace(p, configs=configs)
 
 
 # ------------------------------------------------------------------------------------------ machine
@@ -377,8 +488,18 @@ def describe(p: Plan) -> str:
         f"{p.experiment.name} ({p.experiment.paper}), preset {p.preset}, seeds {','.join(map(str, p.seeds))}:"
     ]
     todo = 0.0
+    again: set[Path] = set()  # records of stale trainings and of the steps that read them: all run again
     for i, step in enumerate(p.steps, 1):
-        if is_done(step):
+        changes = stale_changes(p, step)
+        if changes or again & set(step.after):
+            again.add(step.record)
+        if changes:
+            todo += step.estimate_s
+            state = f"stale (config changed: {_changes_text(changes)})"
+        elif step.record in again:
+            todo += step.estimate_s
+            state = "to run"
+        elif is_done(step):
             state = "done"
         else:
             todo += step.estimate_s
@@ -476,6 +597,7 @@ def execute(
     parser: argparse.ArgumentParser | None = None,
     echo: Callable[[str], None] = lambda s: print(s, flush=True),
     jobs: int = 1,
+    retrain_stale: bool = False,
 ) -> int:
     """Run the steps that are not done, up to ``jobs`` at once, one line per step, then write the report page.
 
@@ -489,9 +611,14 @@ def execute(
         command: the ``smoothpolicy reproduce ...`` command line, for the report.
         parser: the CLI's parser: every step's command is checked with it first (:func:`check_commands`).
         jobs: how many steps may run at once on this machine (>= 1).
+        retrain_stale: move stale training folders aside and train them again (:func:`check_stale`);
+            without it a stale folder stops the run before any step.
 
     Returns:
         0, the failing step's exit code, or 130 after Ctrl-C (finished steps keep their records).
+
+    Raises:
+        UsageError: a bad ``jobs``, a command that does not parse, or a stale folder (before any step runs).
     """
     from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
@@ -500,7 +627,8 @@ def execute(
     if jobs < 1:
         raise UsageError(f"--jobs {jobs} must be >= 1 (steps run at once on this machine).")
     if parser is not None:
-        check_commands(p, parser)
+        p = check_commands(p, parser)
+    check_stale(p, retrain_stale=retrain_stale, echo=echo)
     info = machine()
     host = platform.node()
     t0 = time.perf_counter()
@@ -613,6 +741,7 @@ def reproduce_command(
     dry_run: bool = False,
     list_only: bool = False,
     jobs: int = 1,
+    retrain_stale: bool = False,
     parser: argparse.ArgumentParser | None = None,
     echo: Callable[[str], None] = lambda s: print(s, flush=True),
 ) -> int:
@@ -620,8 +749,9 @@ def reproduce_command(
     ``parser`` is the CLI's (every step's command is checked with it; this package never imports the CLI).
 
     Raises:
-        UsageError: an unknown experiment, preset, seed list, backend, split, a bad ``jobs``, or an output
-            root that cannot be written — before any step runs.
+        UsageError: an unknown experiment, preset, seed list, backend, split, a bad ``jobs``, an output
+            root that cannot be written, or a stale training folder without ``retrain_stale`` — before any
+            step runs.
     """
     import shlex
 
@@ -637,10 +767,12 @@ def reproduce_command(
     pl = plan(experiment, preset, seeds=parse_seeds(seeds), runs_root=runs, reports_root=reports,
               backend=backend, address=address, split=split)  # fmt: skip
     if parser is not None:
-        check_commands(pl, parser)
+        pl = check_commands(pl, parser)
     if dry_run:
         echo(describe(pl))
         return 0
+    if not retrain_stale:
+        check_stale(pl)  # refused before anything is written
     ensure_writable_dir(runs, "--runs")
     ensure_writable_dir(reports, "--reports")
     argv = ["smoothpolicy", "reproduce", experiment, "--preset", preset]
@@ -651,14 +783,17 @@ def reproduce_command(
         argv += ["--split", split]
     if jobs > 1:
         argv += ["--jobs", str(jobs)]
-    return execute(pl, command=shlex.join(argv), echo=echo, jobs=jobs)
+    return execute(pl, command=shlex.join(argv), echo=echo, jobs=jobs, retrain_stale=retrain_stale)
 
 
 __all__ = [
+    "RESOURCE_FIELDS",
+    "BuiltConfig",
     "Plan",
     "Step",
     "check_commands",
     "check_preset",
+    "check_stale",
     "describe",
     "execute",
     "get_experiment",
@@ -668,4 +803,6 @@ __all__ = [
     "parse_seeds",
     "plan",
     "reproduce_command",
+    "stale_changes",
+    "stale_folder",
 ]
