@@ -102,7 +102,9 @@ def test_a_field_older_folders_lack_counts_as_its_default(tmp_path):
     cfg = {k: v for k, v in p.configs[step.record].config.items() if k != "action_scale"}
     _fake_finished(p, step, cfg)
     changes = runner.stale_changes(p, step)
-    assert [(c.name, c.saved, c.now, c.recorded) for c in changes] == [("action_scale", "raw", "limits", False)]
+    assert [(c.name, c.saved, c.now, c.recorded) for c in changes] == [
+        ("action_scale", "raw", "limits", False)
+    ]
     assert str(changes[0]) == "action_scale: raw (default, not recorded) → limits"
 
     # where the preset asks for the default, the missing field is no change (the cart-pole keeps raw units)
