@@ -78,6 +78,13 @@ class _Ctx:
                     continue
         return None
 
+    def perturb(self, run_dir: Path) -> dict | None:
+        """The run's ``perturb-check`` result on the plan's split (``None`` if absent or of another split;
+        files without a ``split`` are of the test split, the only one they had)."""
+        split = getattr(self.plan, "split", "test")
+        rec = _read(run_dir / run_files.eval_file_name("perturb", split=split))
+        return rec if rec is not None and rec.get("split", "test") == split else None
+
     def episodes(self, run: str, label: str, mode: str = "free") -> dict[str, list] | None:
         """Per-episode lists pooled over the run's seeds, in seed order (``None`` if any seed lacks the
         file, or it is of another split or of an older version without per-episode starts)."""
@@ -320,7 +327,7 @@ def _imitation_table(t: ImitationTable, ctx: _Ctx) -> str:
     rows = ["| env | | return (ours) | return (paper) | J (ours) | J (paper) |", "|---|---|---|---|---|---|"]
     for env, expert, demos, gail, spacil in t.envs:
         pr, pj = ret.get(env, ("", "", "")), jj.get(env, ("", "", ""))
-        ex = _read(ctx.dirs(expert)[0] / run_files.eval_file_name("perturb"))
+        ex = ctx.perturb(ctx.dirs(expert)[0])
         row0 = (ex or {}).get("rows", [{}])[0]
         rows.append(
             f"| {env} | Expert | {_mean_std([row0['return_mean']], row0['return_std']) if row0 else MISSING} "
@@ -362,7 +369,7 @@ def _perturb_table(t: PerturbTable, ctx: _Ctx) -> str:
             "| noise std | return (ours) | return (paper) | J (ours) | J (paper) |",
             "|---|---|---|---|---|",
         ]
-        recs = [r for r in (_read(d / run_files.eval_file_name("perturb")) for d in ctx.dirs(run)) if r]
+        recs = [r for r in (ctx.perturb(d) for d in ctx.dirs(run)) if r]
         levels: dict[str, list[dict]] = {}
         for rec in recs:
             for row in rec["rows"]:

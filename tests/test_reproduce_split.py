@@ -1,0 +1,80 @@
+"""`reproduce --split val`: every evaluation step follows the split — `evaluate` and `perturb-check` (SPaCIL)
+alike get `--split val` and own that split's file; the report reads that split's files only. While
+perturb-check still writes one file for every split, a val run of its steps is refused (it would overwrite
+the test result)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from smoothpolicy import cli
+from smoothpolicy.reproduce import check_commands, plan, runner
+from smoothpolicy.runio import UsageError
+
+EVAL_COMMANDS = ("evaluate", "perturb-check")
+
+
+@pytest.mark.parametrize("name", ["spacil-table1", "spacil-perturb", "veronica-table1"])
+def test_every_evaluation_step_follows_the_split(name, tmp_path):
+    roots = dict(runs_root=tmp_path / "r", reports_root=tmp_path / "p")
+    test, val = plan(name, "quick", **roots), plan(name, "quick", split="val", **roots)
+    check_commands(val, cli.build_parser())  # the real parser takes --split on each of them
+    pairs = [(a, b) for a, b in zip(test.steps, val.steps, strict=True) if a.argv[0] in EVAL_COMMANDS]
+    assert pairs
+    for a, b in pairs:
+        assert "--split" not in a.argv  # test is the default of both commands
+        i = b.argv.index("--split")
+        assert b.argv[i + 1] == "val" and b.argv[:i] + b.argv[i + 2 :] == a.argv
+        assert [f.name for f in b.done_files] == [
+            f.name.replace("eval-", "eval-val-", 1) for f in a.done_files
+        ]
+        assert b.record != a.record  # the val step has its own record
+    if name.startswith("spacil"):
+        names = {f.name for _, b in pairs if b.argv[0] == "perturb-check" for f in b.done_files}
+        assert names == {"eval-val-perturb.json"}
+    trains = [(a, b) for a, b in zip(test.steps, val.steps, strict=True) if a.kind == "train"]
+    assert all(a.argv == b.argv for a, b in trains)  # training does not depend on the split
+
+
+def test_a_val_perturb_check_is_refused_while_it_writes_the_test_file(tmp_path, capsys, monkeypatch):
+    argv = ["reproduce", "spacil-perturb", "--split", "val", "--runs", str(tmp_path / "r"),
+            "--reports", str(tmp_path / "p")]  # fmt: skip
+    assert cli.main([*argv, "--dry-run"]) == 0  # the plan is shown
+    assert "perturb-check" in capsys.readouterr().out
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "eval-perturb.json" in err and "eval-val-perturb.json" in err
+    assert not (tmp_path / "r").exists() and not (tmp_path / "p").exists()
+
+    p = plan("spacil-perturb", "quick", split="val", runs_root=tmp_path / "r", reports_root=tmp_path / "p")
+    runner.check_split_files(plan("spacil-perturb", "quick", runs_root=tmp_path / "r"))  # test: fine
+    monkeypatch.setattr(runner, "PERTURB_FILE_PER_SPLIT", True)  # once perturb-check names its file
+    runner.check_split_files(p)
+    monkeypatch.setattr(runner, "PERTURB_FILE_PER_SPLIT", False)
+    with pytest.raises(UsageError, match="would overwrite the test result"):
+        runner.check_split_files(p)
+
+
+def test_the_report_reads_the_splits_perturb_file(tmp_path):
+    from smoothpolicy.reproduce.summary import render_table
+
+    roots = dict(runs_root=tmp_path / "r", reports_root=tmp_path / "p")
+    test, val = (
+        plan("spacil-perturb", "quick", **roots),
+        plan("spacil-perturb", "quick", split="val", **roots),
+    )
+    run = test.run_path("hopper-spacil", 0)
+    run.mkdir(parents=True)
+
+    def rec(split, ret):
+        return {"split": split, "rows": [{"noise_std": 0.0, "return_mean": ret, "return_std": 1.0, "J": 2.0}]}
+
+    (run / "eval-perturb.json").write_text(json.dumps(rec("test", 111.0)))
+    (run / "eval-val-perturb.json").write_text(json.dumps(rec("val", 222.0)))
+    assert "111.00 ± 1.00" in render_table(test.spec.tables[0], test)
+    text = render_table(val.spec.tables[0], val)
+    assert "222.00 ± 1.00" in text and "111.00" not in text
+    (run / "eval-val-perturb.json").write_text(json.dumps(rec("test", 333.0)))  # a file of the wrong split
+    assert "333.00" not in render_table(val.spec.tables[0], val)
