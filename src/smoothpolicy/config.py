@@ -301,9 +301,16 @@ def parse_sets(pairs: Sequence[str] | None) -> dict[str, str]:
     return out
 
 
-def overrides_from_args(args: argparse.Namespace) -> dict[str, str]:
-    """The fields given on the command line: ``--field-name`` options first, then ``--set`` pairs."""
+def overrides_from_args(args: argparse.Namespace, aliases: Mapping[str, str] | None = None) -> dict[str, str]:
+    """The fields given on the command line: hand-written options named in ``aliases`` (an option's dest ->
+    its dotted field, e.g. ``{"iterations": "trpo.iterations"}``) first, then the ``--field-name`` options,
+    then ``--set`` pairs (a later one wins)."""
     out = {
+        field: str(getattr(args, dest))
+        for dest, field in (aliases or {}).items()
+        if getattr(args, dest, None) is not None
+    }
+    out |= {
         k[len(_DEST) :]: ",".join(v) if isinstance(v, list) else v
         for k, v in vars(args).items()
         if k.startswith(_DEST)
