@@ -28,7 +28,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from types import SimpleNamespace
+from types import MappingProxyType, SimpleNamespace
 from typing import Any, Literal
 
 import numpy as np
@@ -207,28 +207,38 @@ class VeronicaConfig(FitConfig):
 
 
 # ----------------------------------------------------------------------------------------- presets
-# VERONICA Appendix D. ``paper`` is the paper's setting; ``quick`` fits a 2-core laptop (cart-pole in
-# a few minutes, kuka3 in well under 20) and still gives a policy that reaches its goals.
-_PAPER: dict[str, dict[str, Any]] = {
-    "cartpole-swingup": dict(num_trajectories=1000, coupling=1 / 1000, hidden=(8, 8), epochs=300, admm_iterations=15,
-                             lr=1e-3, lr_adv=5e-4, eps=1e-2, adv_steps=1, rho_x=10.0, augment=4),
-    "kuka3-reach": dict(num_trajectories=5000, coupling=1 / 5000, hidden=(64, 64), epochs=300, admm_iterations=15,
-                        lr=1e-3, lr_adv=5e-3, eps=5e-3, adv_steps=1, rho_x=10.0),
-    "kuka3-pickplace": dict(num_trajectories=5000, coupling=1 / 5000, hidden=(64, 64), epochs=300, admm_iterations=15,
-                            lr=1e-3, lr_adv=5e-3, eps=5e-3, adv_steps=1, rho_x=10.0),
-    "kuka5-reach": dict(num_trajectories=5000, coupling=1 / 5000, hidden=(64, 64, 64), epochs=300, admm_iterations=15,
-                        lr=1e-3, lr_adv=5e-3, eps=5e-3, adv_steps=1, rho_x=10.0),
-    "kuka7-reach": dict(num_trajectories=25000, coupling=1 / 25000, network="residual_mlp", hidden=(256,), epochs=100,
-                        admm_iterations=15, lr=1e-3, lr_adv=1e-4, eps=5e-3, adv_steps=1, grad_clip=1.0,
-                        rho_x=10.0),
+# Presets are named config instances (DESIGN.md conventions, 2): one frozen VeronicaConfig per task and
+# preset, written out in full where it differs from the defaults; a run's config is one of them with the
+# options given (``dataclasses.replace``), never a dict merged into another. VERONICA Appendix D:
+# ``paper`` is the paper's setting; ``quick`` fits a 2-core laptop (cart-pole in a few minutes, kuka3 in
+# well under 20) and still gives a policy that reaches its goals.
+PAPER: MappingProxyType[str, VeronicaConfig] = MappingProxyType({
+    "cartpole-swingup": VeronicaConfig(
+        task="cartpole-swingup", num_trajectories=1000, coupling=1 / 1000, hidden=(8, 8), epochs=300,
+        admm_iterations=15, lr=1e-3, lr_adv=5e-4, eps=1e-2, adv_steps=1, rho_x=10.0, augment=4),
+    "kuka3-reach": VeronicaConfig(
+        task="kuka3-reach", num_trajectories=5000, coupling=1 / 5000, hidden=(64, 64), epochs=300,
+        admm_iterations=15, lr=1e-3, lr_adv=5e-3, eps=5e-3, adv_steps=1, rho_x=10.0),
+    "kuka3-pickplace": VeronicaConfig(
+        task="kuka3-pickplace", num_trajectories=5000, coupling=1 / 5000, hidden=(64, 64), epochs=300,
+        admm_iterations=15, lr=1e-3, lr_adv=5e-3, eps=5e-3, adv_steps=1, rho_x=10.0),
+    "kuka5-reach": VeronicaConfig(
+        task="kuka5-reach", num_trajectories=5000, coupling=1 / 5000, hidden=(64, 64, 64), epochs=300,
+        admm_iterations=15, lr=1e-3, lr_adv=5e-3, eps=5e-3, adv_steps=1, rho_x=10.0),
+    "kuka7-reach": VeronicaConfig(
+        task="kuka7-reach", num_trajectories=25000, coupling=1 / 25000, network="residual_mlp", hidden=(256,),
+        epochs=100, admm_iterations=15, lr=1e-3, lr_adv=1e-4, eps=5e-3, adv_steps=1, grad_clip=1.0,
+        rho_x=10.0),
     # Appendix D: "a fully connected network with 3 hidden layers and 24 units each"; the paper gives no
     # other hopper setting, so the rest follows the kuka3 row (N, epochs, iterations, ε).
-    "hopper-hop": dict(num_trajectories=5000, coupling=1 / 5000, hidden=(24, 24, 24), epochs=300, admm_iterations=15,
-                       lr=1e-3, lr_adv=5e-3, eps=5e-3, adv_steps=1, rho_x=10.0),
-}  # fmt: skip
-_QUICK: dict[str, dict[str, Any]] = {
-    "cartpole-swingup": dict(num_trajectories=40, hidden=(8, 8), epochs=15, admm_iterations=3,
-                             lr=3e-3, lr_adv=5e-4, eps=1e-2, batch_size=256, augment=4),
+    "hopper-hop": VeronicaConfig(
+        task="hopper-hop", num_trajectories=5000, coupling=1 / 5000, hidden=(24, 24, 24), epochs=300,
+        admm_iterations=15, lr=1e-3, lr_adv=5e-3, eps=5e-3, adv_steps=1, rho_x=10.0),
+})  # fmt: skip
+QUICK: MappingProxyType[str, VeronicaConfig] = MappingProxyType({
+    "cartpole-swingup": VeronicaConfig(
+        task="cartpole-swingup", num_trajectories=40, hidden=(8, 8), epochs=15, admm_iterations=3, lr=3e-3,
+        lr_adv=5e-4, eps=1e-2, batch_size=256, augment=4),
     # α = 0.1 for the arms (the paper's α = 1 is the `paper` preset): on our torque scale the AR/SAR
     # penalty at α = 1 is 2-3× the BC loss and the quick/medium kuka3 policies underfit, with ~20 % failed
     # roll-outs; at α = 0.1 the tail is gone and SAR has the lowest median task error in every disturbance
@@ -241,36 +251,41 @@ _QUICK: dict[str, dict[str, Any]] = {
     # cost minutes each (one val run; TUNING.md), outside the 10-minute budget. action_scale "limits": the
     # raw N m loss let the 320 N m joints drown the 40 N m wrist; on val the mean task error fell by
     # 0.012 m [0.007, 0.018] (paired, TUNING.md).
-    "kuka3-reach": dict(num_trajectories=500, hidden=(256, 256), epochs=8, admm_iterations=4, patience=4,
-                        lr=2e-3, lr_adv=5e-3, eps=5e-3, batch_size=1024, alpha=0.1, on_policy=250,
-                        coupling=0.1, solver_max_iter=100, action_scale="limits"),
-    "kuka3-pickplace": dict(num_trajectories=200, hidden=(64, 64), epochs=40, admm_iterations=4,
-                            lr=1e-3, lr_adv=5e-3, eps=5e-3, batch_size=256, alpha=0.1),
-    "kuka5-reach": dict(num_trajectories=200, hidden=(64, 64, 64), epochs=40, admm_iterations=4,
-                        lr=1e-3, lr_adv=5e-3, eps=5e-3, batch_size=256, alpha=0.1),
-    "kuka7-reach": dict(num_trajectories=200, network="residual_mlp", hidden=(256,), epochs=20,
-                        admm_iterations=3, lr=1e-3, lr_adv=1e-4, eps=5e-3, grad_clip=1.0, batch_size=256,
-                        alpha=0.1),
+    "kuka3-reach": VeronicaConfig(
+        task="kuka3-reach", num_trajectories=500, hidden=(256, 256), epochs=8, admm_iterations=4, patience=4,
+        lr=2e-3, lr_adv=5e-3, eps=5e-3, batch_size=1024, alpha=0.1, on_policy=250, coupling=0.1,
+        solver_max_iter=100, action_scale="limits"),
+    "kuka3-pickplace": VeronicaConfig(
+        task="kuka3-pickplace", num_trajectories=200, hidden=(64, 64), epochs=40, admm_iterations=4, lr=1e-3,
+        lr_adv=5e-3, eps=5e-3, batch_size=256, alpha=0.1),
+    "kuka5-reach": VeronicaConfig(
+        task="kuka5-reach", num_trajectories=200, hidden=(64, 64, 64), epochs=40, admm_iterations=4, lr=1e-3,
+        lr_adv=5e-3, eps=5e-3, batch_size=256, alpha=0.1),
+    "kuka7-reach": VeronicaConfig(
+        task="kuka7-reach", num_trajectories=200, network="residual_mlp", hidden=(256,), epochs=20,
+        admm_iterations=3, lr=1e-3, lr_adv=1e-4, eps=5e-3, grad_clip=1.0, batch_size=256, alpha=0.1),
     # contact TO costs ~0.5-1 s per solve on one core: 100 trajectories × 3 ADMM iterations is a few
     # minutes; standing on the rigid foot is unstable open-loop, so (as the cart-pole) the policy also
     # learns the TO's feedback law around its trajectories (augment)
-    "hopper-hop": dict(num_trajectories=100, hidden=(24, 24, 24), epochs=40, admm_iterations=3,
-                       lr=3e-3, lr_adv=5e-3, eps=5e-3, batch_size=256, augment=4,
-                       augment_std_q=0.02, augment_std_v=0.1),
-}  # fmt: skip
+    "hopper-hop": VeronicaConfig(
+        task="hopper-hop", num_trajectories=100, hidden=(24, 24, 24), epochs=40, admm_iterations=3, lr=3e-3,
+        lr_adv=5e-3, eps=5e-3, batch_size=256, augment=4, augment_std_q=0.02, augment_std_v=0.1),
+})  # fmt: skip
 PRESETS = ("quick", "paper")
+_BY_NAME = {"quick": QUICK, "paper": PAPER}
 
 
 def preset(task: str, name: str = "quick", **overrides: Any) -> VeronicaConfig:
-    """The ``quick`` or ``paper`` configuration of ``task`` with ``overrides`` applied, validated."""
+    """The ``quick`` or ``paper`` configuration of ``task`` (:data:`QUICK`, :data:`PAPER`) with ``overrides``
+    applied (``dataclasses.replace``: a new frozen instance, validated)."""
     if name not in PRESETS:
         raise UsageError(f"preset must be one of {', '.join(PRESETS)}, got {name!r}.")
-    table = _QUICK if name == "quick" else _PAPER
+    table = _BY_NAME[name]
     if task not in TASKS:
         raise UsageError(f"task {task!r} is not registered; choose one of {', '.join(sorted(TASKS))}.")
     if task not in table:
         raise UsageError(f"task {task!r} has no VERONICA preset; choose one of {', '.join(sorted(table))}.")
-    return dataclasses.replace(VeronicaConfig(task=task), **{**table[task], **overrides}).validate()
+    return dataclasses.replace(table[task], **overrides).validate()
 
 
 def config_from(
@@ -1011,7 +1026,9 @@ def evaluate_on_model(task: Task, policy: ControlPolicy, episodes: int, *, seed:
 
 
 __all__ = [
+    "PAPER",
     "PRESETS",
+    "QUICK",
     "IterationRecord",
     "NonFiniteLossError",
     "RunResult",
