@@ -24,7 +24,7 @@ def _plan(tmp_path: Path, name: str = "veronica-table1", preset: str = "quick", 
 def _fake_finished(p, step, config: dict) -> None:
     """A finished run folder and the record the current runner writes for it (identity, argv, command)."""
     step.path.mkdir(parents=True)
-    algorithm = config["algorithm"]
+    algorithm = config.get("algorithm", "trpo")  # a TRPO config has no algorithm field
     data = {**run_files.config_json(algorithm, config), "preset": "quick", "device": "cpu"}
     (step.path / run_files.CONFIG).write_text(json.dumps(data))
     for f in (*step.done_files, step.path / run_files.CHECKPOINT, step.path / run_files.METRICS):
@@ -158,3 +158,31 @@ def test_retrain_stale_moves_the_folder_aside_and_trains_again(tmp_path, monkeyp
     assert len(ran) == len(p.steps)  # the training and everything that reads it ran again
     assert any("moved to" in ln and ".stale-1" in ln for ln in lines)
     assert runner.stale_folder(step.path) == step.path.with_name(step.path.name + ".stale-2")
+
+
+def test_what_a_stale_run_made_is_stale_too(tmp_path):
+    """A stale expert makes its demonstrations and the imitation runs on them stale: continuing those with
+    --resume would keep what the old expert made. --retrain-stale moves every one aside."""
+    p = _plan(tmp_path, "spacil-table1")
+    trains = [s for s in p.steps if s.kind == "train" and "reacher" in s.path.name.lower()]
+    expert, demos, *imitation = trains
+    assert demos.path.suffix == ".npz" and all(demos.record in s.after for s in imitation)
+    cfg = p.configs[expert.record].config
+    _fake_finished(p, expert, {**cfg, "iterations": cfg["iterations"] + 1})
+    demos.path.write_bytes(b"demos")
+    demos.record.write_text(json.dumps({"identity": list(demos.identity)}))
+    for s in imitation:
+        _fake_finished(p, s, p.configs[s.record].config)  # their own configs match
+    got = {s.path.name: why for s, why in runner.stale_steps(p)}
+    assert got == {
+        expert.path.name: f"config changed: iterations: {cfg['iterations'] + 1} → {cfg['iterations']}",
+        demos.path.name: f"reads stale {expert.path.name}",
+        **{s.path.name: f"reads stale {demos.path.name}" for s in imitation},
+    }
+    with pytest.raises(UsageError, match=r"was trained with another config .* \(and 3 more stale outputs"):
+        runner.check_stale(p)
+    runner.check_stale(p, retrain_stale=True)
+    for s in trains:
+        assert not s.path.exists() and s.path.with_name(s.path.name + ".stale-1").exists()
+        assert not s.record.exists()
+    assert runner.stale_steps(p) == []

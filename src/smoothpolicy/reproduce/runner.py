@@ -392,33 +392,61 @@ def stale_folder(path: Path) -> Path:
     return path.with_name(f"{path.name}.stale-{n}")
 
 
+def stale_steps(p: Plan) -> list[tuple[Step, str]]:
+    """The stale training steps of ``p``, in plan order, each with why: ``config changed: <fields>`` (its
+    folder's config differs from what its command builds now, :func:`stale_changes`), or ``reads stale
+    <names>`` (its output exists and was made from a stale step's output, e.g. demonstrations of a stale
+    expert, or a GAIL run on them: continuing it with ``--resume`` would keep what the stale input made)."""
+    out: list[tuple[Step, str]] = []
+    stale: dict[Path, str] = {}  # record -> step name
+    for step in p.steps:
+        if step.kind != "train":
+            continue
+        changes = stale_changes(p, step)
+        if changes:
+            why = f"config changed: {_changes_text(changes)}"
+        else:
+            inputs = [stale[r] for r in step.after if r in stale]
+            if not inputs or not step.path.exists():
+                continue
+            why = f"reads stale {', '.join(inputs)}"
+        stale[step.record] = step.path.name
+        out.append((step, why))
+    return out
+
+
 def check_stale(
     p: Plan, *, retrain_stale: bool = False, echo: Callable[[str], None] = lambda s: None
 ) -> list[Step]:
-    """Refuse a plan with stale training folders, or (``retrain_stale``) move each aside to
-    :func:`stale_folder` (its record beside it in ``.steps/``) so that it trains again. Returns the stale steps.
+    """Refuse a plan with stale training steps (:func:`stale_steps`), or (``retrain_stale``) move each one's
+    output aside to :func:`stale_folder` (its record beside it in ``.steps/``) so that it trains again.
+    Returns the stale steps.
 
     Raises:
-        UsageError: a stale folder and not ``retrain_stale`` (one sentence; nothing is touched).
+        UsageError: a stale step and not ``retrain_stale`` (one sentence; nothing is touched).
     """
-    stale = [(s, c) for s in p.steps if s.kind == "train" for c in [stale_changes(p, s)] if c]
+    stale = stale_steps(p)
     if stale and not retrain_stale:
-        step, changes = stale[0]
-        more = f" (and {len(stale) - 1} more stale folders: see --dry-run)" if len(stale) > 1 else ""
-        raise UsageError(
-            f"run folder {str(step.path)!r} was trained with another config than its command builds now "
-            f"({_changes_text(changes)}){more}; remove the folder and its record {str(step.record)!r} to "
-            f"train it again, or pass --retrain-stale to move it aside to {str(stale_folder(step.path))!r} and "
-            "train it again."
+        step, why = stale[0]
+        detail = (
+            f"was trained with another config than its command builds now ({why.removeprefix('config changed: ')})"
+            if why.startswith("config changed")
+            else f"was made from {why.removeprefix('reads ')}"
         )
-    for step, changes in stale:
+        more = f" (and {len(stale) - 1} more stale outputs: see --dry-run)" if len(stale) > 1 else ""
+        raise UsageError(
+            f"{'run folder' if step.path.is_dir() else 'file'} {str(step.path)!r} {detail}{more}; remove it and "
+            f"its record {str(step.record)!r} to train it again, or pass --retrain-stale to move it aside to "
+            f"{str(stale_folder(step.path))!r} and train it again."
+        )
+    for step, why in stale:
         dest = stale_folder(step.path)
         step.path.rename(dest)
         if step.record.exists():
             step.record.rename(
                 step.record.with_name(f"{step.record.stem}.{dest.name.rsplit('.', 1)[1]}.json")
             )
-        echo(f"{step.name}: stale ({_changes_text(changes)}); moved to {dest}, training it again")
+        echo(f"{step.name}: stale ({why}); moved to {dest}, training it again")
     return [s for s, _ in stale]
 
 
@@ -514,14 +542,14 @@ def describe(p: Plan) -> str:
         f"{p.experiment.name} ({p.experiment.paper}), preset {p.preset}, seeds {','.join(map(str, p.seeds))}:"
     ]
     todo = 0.0
+    stale = {step.record: why for step, why in stale_steps(p)}
     again: set[Path] = set()  # records of stale trainings and of the steps that read them: all run again
     for i, step in enumerate(p.steps, 1):
-        changes = stale_changes(p, step)
-        if changes or again & set(step.after):
+        if step.record in stale or again & set(step.after):
             again.add(step.record)
-        if changes:
+        if step.record in stale:
             todo += step.estimate_s
-            state = f"stale (config changed: {_changes_text(changes)})"
+            state = f"stale ({stale[step.record]})"
         elif step.record in again:
             todo += step.estimate_s
             state = "to run"
@@ -836,4 +864,5 @@ __all__ = [
     "reproduce_command",
     "stale_changes",
     "stale_folder",
+    "stale_steps",
 ]
