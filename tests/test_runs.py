@@ -190,3 +190,32 @@ def test_a_killed_veronica_run_in_the_old_flat_schema_resumes_to_the_same_policy
     ref = torch.load(out / "policy.pt", weights_only=True)["state_dict"]
     got = torch.load(old / "policy.pt", weights_only=True)["state_dict"]
     assert all(torch.equal(ref[k], got[k]) for k in ref)
+
+
+def test_config_changes_names_nested_fields_and_reads_a_missing_field_as_its_default():
+    import dataclasses
+
+    from smoothpolicy.algorithms.gail import GAILConfig
+    from smoothpolicy.config import field_defaults
+
+    now = GAILConfig(demos="d.npz", lambda1=0.1, trpo=TRPOConfig(env_id="Hopper-v5", batch_size=5000))
+    defaults = field_defaults(GAILConfig)
+    assert defaults["trpo"] == json.loads(json.dumps(asdict(TRPOConfig())))  # nested: its own defaults
+    assert defaults["lambda1"] == GAILConfig.__dataclass_fields__["lambda1"].default
+    now_json = runs.config_dict(now)
+    assert now_json == json.loads(json.dumps(asdict(now)))  # what gail.train writes into config.json
+    saved = json.loads(json.dumps(now_json))
+    saved["trpo"]["batch_size"] = 2000
+    saved["lambda1"] = 0.0
+    del saved["trpo"]["max_kl"]  # an older folder without the field: its default, as now -> no change
+    saved["removed_field"] = 1  # a field the config no longer has is not compared
+    got = runs.config_changes(saved, now_json, defaults=defaults)
+    assert [(c.name, c.saved, c.now, c.recorded) for c in got] == [
+        ("lambda1", 0.0, 0.1, True),
+        ("trpo.batch_size", 2000, 5000, True),
+    ]
+    del saved["trpo"]["seed"]
+    seed7 = dataclasses.replace(now, trpo=dataclasses.replace(now.trpo, seed=7))
+    changed = runs.config_changes(saved, runs.config_dict(seed7), defaults=defaults)
+    assert ("trpo.seed", 0, 7, False) in [(c.name, c.saved, c.now, c.recorded) for c in changed]
+    assert runs.config_changes(saved, now_json, defaults=defaults, ignore=("lambda1", "trpo")) == []
