@@ -12,8 +12,10 @@ A config is a frozen dataclass beside the code that uses it, each field document
   the numeric rules the config names), so a config that exists is valid; a bad value is a
   :class:`~smoothpolicy.runio.UsageError`, one sentence naming the field, the value and what is accepted.
 
-Presets are named config instances (:class:`Presets`): a function of the context (task or environment)
-that returns a config, never a dict merged into another.
+Presets are named config instances (:class:`Presets`, or a table of frozen instances such as VERONICA's
+``QUICK``/``PAPER`` per task): a function of the context (task or environment) that returns a config, never a
+dict merged into another. :func:`field_defaults` gives every field's default as JSON (what a ``config.json``
+written before a field existed stands for).
 
 Ground floor: standard library only (plus :mod:`smoothpolicy.runio` for the error type).
 """

@@ -12,6 +12,9 @@ A run folder holds
 * ``eval-<name>.json`` — evaluations (:func:`eval_file_name` is the one naming rule);
 * algorithm-specific artifacts written through :meth:`RunFolder.write_bytes` (PPO's ``sb3_model.zip``).
 
+:func:`config_dict` is a config object as its trainer writes it, :func:`config_changes` the fields in which
+a folder's config differs from another (what ``reproduce`` calls a stale run).
+
 Writers go through :class:`RunFolder` (create, refuse, resume); readers through :func:`open_run`, which
 also opens folders written by earlier versions: a flat ``config.json`` (the config's fields at the top
 level, with ``version`` beside them: VERONICA, BC, PPO) and ``{"algorithm", "config"}`` without a version

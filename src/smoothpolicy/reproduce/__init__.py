@@ -8,7 +8,8 @@ processes, then writes a report page from their files (names from :mod:`smoothpo
 - :mod:`~smoothpolicy.reproduce.spec`: what an experiment is (frozen dataclasses: runs, evaluations,
   ``compare`` calls, tables, figures);
 - :mod:`~smoothpolicy.reproduce.registry`: the experiments, with the papers' numbers;
-- :mod:`~smoothpolicy.reproduce.runner`: folders, commands, done records, resumable execution, dry run;
+- :mod:`~smoothpolicy.reproduce.runner`: folders, commands, done records, the stale check (a training
+  folder whose ``config.json`` differs from the config its command builds now), resumable execution, dry run;
 - :mod:`~smoothpolicy.reproduce.summary`: the report page.
 """
 
