@@ -1,0 +1,63 @@
+"""`reproduce --dry-run` plans the same commands as before (issue 14 item 7): every step of every experiment ×
+preset (default seeds, seeds 0,1, --split val, --backend ray) — kind, argv, identity, folders, done files,
+records, dependencies — equals the frozen plan in ``oracles/reproduce_plans.json.gz``, written by
+``oracles/make_reproduce_plans.py`` from main at 01aa180 (the same but for the perturb-check steps of
+``--split val``, which now get ``--split val`` and ``eval-val-perturb.json``: issue 14, test_reproduce_split)."""
+
+from __future__ import annotations
+
+import gzip
+import json
+from pathlib import Path
+
+import pytest
+
+ORACLE_FILE = Path(__file__).parent / "oracles" / "reproduce_plans.json.gz"
+VARIANTS = {
+    "default": {},
+    "val": {"split": "val"},
+    "seeds01": {"seeds": (0, 1)},
+    "ray": {"backend": "ray", "address": "auto"},
+}
+
+
+def rows(p) -> list[dict]:
+    """What the oracle holds of each step of plan ``p``."""
+    return [
+        {"kind": s.kind, "name": s.name, "argv": list(s.argv), "identity": list(s.identity), "path": str(s.path),
+         "done_files": [str(f) for f in s.done_files], "record": str(s.record), "log": str(s.log),
+         "resumable": s.resumable, "home": s.home, "after": [str(a) for a in s.after]}
+        for s in p.steps
+    ]  # fmt: skip
+
+
+def all_plans() -> dict[str, list[dict]]:
+    from smoothpolicy.reproduce import EXPERIMENTS, plan
+
+    return {
+        f"{name}/{preset}/{var}": rows(plan(name, preset, **kw))
+        for name, exp in EXPERIMENTS.items()
+        for preset in exp.preset_names
+        for var, kw in VARIANTS.items()
+    }
+
+
+ORACLE = json.loads(gzip.decompress(ORACLE_FILE.read_bytes())) if ORACLE_FILE.exists() else {}
+
+
+def test_the_oracle_covers_every_experiment_preset_and_variant():
+    from smoothpolicy.reproduce import EXPERIMENTS
+
+    want = {f"{n}/{p}/{v}" for n, e in EXPERIMENTS.items() for p in e.preset_names for v in VARIANTS}
+    assert set(ORACLE) == want and sum(map(len, ORACLE.values())) > 1000
+
+
+@pytest.mark.parametrize("key", sorted(ORACLE))
+def test_every_plan_is_the_frozen_one(key):
+    from smoothpolicy.reproduce import plan
+
+    name, preset, variant = key.split("/")
+    got, want = rows(plan(name, preset, **VARIANTS[variant])), ORACLE[key]
+    assert len(got) == len(want)
+    for g, w in zip(got, want, strict=True):
+        assert g == w, w["name"]
