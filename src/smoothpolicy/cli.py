@@ -222,8 +222,8 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--backend", default=None, help="trajectory-optimization backend of training: local, ray")
     p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
     p.add_argument("--split", default="test",
-                   help="evaluation split of the evaluate/compare steps: test (reported numbers) or val (tuning; "
-                   "report in REPORTS/<experiment>/<preset>-val/)")  # fmt: skip
+                   help="evaluation split of the evaluate, perturb-check and compare steps: test (reported numbers) "
+                   "or val (tuning; report in REPORTS/<experiment>/<preset>-val/)")  # fmt: skip
     p.add_argument("--jobs", type=int, default=1,
                    help="steps run at once on this machine (independent ones; results equal a sequential run)")  # fmt: skip
     p.add_argument("--dry-run", action="store_true", help="list the steps and which are done; run nothing")
