@@ -98,7 +98,7 @@ def _cmd_perturb_check(args: argparse.Namespace) -> None:
     print(call(perturb_check_command, args))
 
 
-# --- `smoothpolicy evaluate`, `smoothpolicy compare`, `smoothpolicy train ppo` (robustness protocol) ---------
+# --- `smoothpolicy evaluate`, `smoothpolicy compare` (the robustness protocol) ----------------------------
 _EVAL_EPILOG = """\
 examples:
   smoothpolicy evaluate runs/kuka3-sar --episodes 100 --disturbance none              # test split
