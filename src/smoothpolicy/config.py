@@ -12,8 +12,10 @@ A config is a frozen dataclass beside the code that uses it, each field document
   the numeric rules the config names), so a config that exists is valid; a bad value is a
   :class:`~smoothpolicy.runio.UsageError`, one sentence naming the field, the value and what is accepted.
 
-Presets are named config instances (:class:`Presets`): a function of the context (task or environment)
-that returns a config, never a dict merged into another.
+Presets are named config instances (:class:`Presets`, or a table of frozen instances such as VERONICA's
+``QUICK``/``PAPER`` per task): a function of the context (task or environment) that returns a config, never a
+dict merged into another. :func:`field_defaults` gives every field's default as JSON (what a ``config.json``
+written before a field existed stands for).
 
 Ground floor: standard library only (plus :mod:`smoothpolicy.runio` for the error type).
 """
@@ -141,6 +143,29 @@ def apply_overrides(config: Any, overrides: Mapping[str, Any]) -> Any:
             new = parse_value(key, value, _hints(type(config))[head]) if isinstance(value, str) else value
         config = dataclasses.replace(config, **{head: new})
     return config
+
+
+def field_defaults(cls: type) -> dict[str, Any]:
+    """The default of every field of the config class ``cls`` as JSON (nested configs as dicts; tuples as
+    lists); fields without a default are left out. What a ``config.json`` written before a field existed
+    stands for: a field is added with the default that keeps the earlier behaviour."""
+    import json
+
+    out: dict[str, Any] = {}
+    hints = _hints(cls)
+    for f in dataclasses.fields(cls):
+        if dataclasses.is_dataclass(hints[f.name]):
+            out[f.name] = field_defaults(hints[f.name])
+        elif f.default is not dataclasses.MISSING:
+            out[f.name] = json.loads(json.dumps(f.default, default=list))
+        elif f.default_factory is not dataclasses.MISSING:
+            value = f.default_factory()
+            out[f.name] = json.loads(
+                json.dumps(
+                    dataclasses.asdict(value) if dataclasses.is_dataclass(value) else value, default=list
+                )
+            )
+    return out
 
 
 # ------------------------------------------------------------------------------------ validation
@@ -278,9 +303,16 @@ def parse_sets(pairs: Sequence[str] | None) -> dict[str, str]:
     return out
 
 
-def overrides_from_args(args: argparse.Namespace) -> dict[str, str]:
-    """The fields given on the command line: ``--field-name`` options first, then ``--set`` pairs."""
+def overrides_from_args(args: argparse.Namespace, aliases: Mapping[str, str] | None = None) -> dict[str, str]:
+    """The fields given on the command line: hand-written options named in ``aliases`` (an option's dest ->
+    its dotted field, e.g. ``{"iterations": "trpo.iterations"}``) first, then the ``--field-name`` options,
+    then ``--set`` pairs (a later one wins)."""
     out = {
+        field: str(getattr(args, dest))
+        for dest, field in (aliases or {}).items()
+        if getattr(args, dest, None) is not None
+    }
+    out |= {
         k[len(_DEST) :]: ",".join(v) if isinstance(v, list) else v
         for k, v in vars(args).items()
         if k.startswith(_DEST)
@@ -295,6 +327,7 @@ __all__ = [
     "add_options",
     "apply_overrides",
     "check",
+    "field_defaults",
     "field_docs",
     "leaf_fields",
     "option_name",
