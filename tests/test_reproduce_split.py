@@ -10,8 +10,7 @@ import json
 import pytest
 
 from smoothpolicy import cli
-from smoothpolicy.reproduce import check_commands, plan, runner
-from smoothpolicy.runio import UsageError
+from smoothpolicy.reproduce import check_commands, plan
 
 EVAL_COMMANDS = ("evaluate", "perturb-check")
 
@@ -36,25 +35,6 @@ def test_every_evaluation_step_follows_the_split(name, tmp_path):
         assert names == {"eval-val-perturb.json"}
     trains = [(a, b) for a, b in zip(test.steps, val.steps, strict=True) if a.kind == "train"]
     assert all(a.argv == b.argv for a, b in trains)  # training does not depend on the split
-
-
-def test_a_val_perturb_check_is_refused_while_it_writes_the_test_file(tmp_path, capsys, monkeypatch):
-    argv = ["reproduce", "spacil-perturb", "--split", "val", "--runs", str(tmp_path / "r"),
-            "--reports", str(tmp_path / "p")]  # fmt: skip
-    assert cli.main([*argv, "--dry-run"]) == 0  # the plan is shown
-    assert "perturb-check" in capsys.readouterr().out
-    assert cli.main(argv) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "eval-perturb.json" in err and "eval-val-perturb.json" in err
-    assert not (tmp_path / "r").exists() and not (tmp_path / "p").exists()
-
-    p = plan("spacil-perturb", "quick", split="val", runs_root=tmp_path / "r", reports_root=tmp_path / "p")
-    runner.check_split_files(plan("spacil-perturb", "quick", runs_root=tmp_path / "r"))  # test: fine
-    monkeypatch.setattr(runner, "PERTURB_FILE_PER_SPLIT", True)  # once perturb-check names its file
-    runner.check_split_files(p)
-    monkeypatch.setattr(runner, "PERTURB_FILE_PER_SPLIT", False)
-    with pytest.raises(UsageError, match="would overwrite the test result"):
-        runner.check_split_files(p)
 
 
 def test_the_report_reads_the_splits_perturb_file(tmp_path):

@@ -80,7 +80,7 @@ def _cmd_trajopt(args: argparse.Namespace) -> None:
 def _add_perturb_check(sub: argparse._SubParsersAction) -> None:
     p = add_parser(sub, "perturb-check", "validate J: return and J with noise on the policy's parameters",
                 "SPaCIL §6.2 / Table 4: add N(0, std²) noise to the policy's parameters and report the "
-                "mean-action return and J (Eq. 17) per noise level; writes RUN/eval-perturb.json.")  # fmt: skip
+                "mean-action return and J (Eq. 17) per noise level; writes RUN/eval-perturb.json (eval-val-perturb.json with --split val).")  # fmt: skip
     p.add_argument("run", help="run folder with policy.pt")
     p.add_argument("--noise", default="0.001,0.01,0.05,0.1", help="comma-separated noise standard deviations")
     p.add_argument("--episodes", type=int, default=20, help="episodes per level for the return")

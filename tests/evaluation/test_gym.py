@@ -109,7 +109,9 @@ def test_perturb_check_uses_the_split_resets(tmp_path):
             tmp_path / split, [0.05], policy=policy, env_id=ENV, eps=0.01, j_steps=2, step_size=0.02,
             episodes=3, j_trajectories=1, seed=0, split=split, progress=False,
         )  # fmt: skip
-        rec = json.loads((tmp_path / split / "eval-perturb.json").read_text())
+        name = "eval-perturb.json" if split == "test" else f"eval-{split}-perturb.json"
+        assert [f.name for f in (tmp_path / split).iterdir()] == [name]  # one file, named by its split
+        rec = json.loads((tmp_path / split / name).read_text())
         assert rec["split"] == split and rec["episode_seed"] == gym_episode_seed(split)
         assert all(r["reset_seeds"] == rows[0]["reset_seeds"] for r in rec["rows"])  # same starts per level
         out[split] = rec["rows"][0]

@@ -161,7 +161,7 @@ def perturb_check(
     progress: bool = True,
 ) -> list[dict[str, Any]]:
     """Return and J of the run's policy under parameter noise (:func:`smoothpolicy.evaluation.gym.perturb_check`,
-    with GAIL's J settings) on ``split``'s episodes; writes ``eval-perturb.json`` in the run folder."""
+    with GAIL's J settings) on ``split``'s episodes; writes ``eval-perturb.json`` (``eval-<split>-perturb.json`` off the test split) in the run folder."""
     from smoothpolicy.algorithms.gail import GAILConfig
     from smoothpolicy.evaluation.gym import perturb_check as check
 

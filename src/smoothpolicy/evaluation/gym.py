@@ -166,7 +166,7 @@ def perturb_check(
     states: np.ndarray | None = None,
 ) -> list[dict[str, Any]]:
     """Return and J of ``policy`` with Gaussian noise of each standard deviation in ``noise_levels`` added
-    to its parameters (0 is always included first); writes ``RUN/eval-perturb.json``.
+    to its parameters (0 is always included first); writes ``RUN/eval-perturb.json`` (``RUN/eval-<split>-perturb.json`` for a split other than test).
 
     ``seed`` seeds the parameter noise; the episodes and J trajectories are those of ``split``
     (:func:`~smoothpolicy.evaluation.gym_episode_seed`), the same for every level. ``states``: score J on
@@ -184,7 +184,7 @@ def perturb_check(
         )  # fmt: skip
         rows.append({"noise_std": level, **res})
     record = {"env_id": env_id, "seed": seed, "split": split, "episode_seed": base, "rows": rows}
-    atomic_write_json(Path(run_dir) / eval_file_name("perturb"), record)
+    atomic_write_json(Path(run_dir) / eval_file_name("perturb", split=split), record)
     return rows
 
 

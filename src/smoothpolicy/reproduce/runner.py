@@ -47,11 +47,6 @@ from smoothpolicy.runio import UsageError, atomic_write_json
 RECORDS = ".steps"
 # Evaluation sub-commands that take --split: on a split other than test they get it and write that split's file.
 SPLIT_COMMANDS = ("evaluate", "perturb-check")
-# Whether `perturb-check --split val` writes its own file (eval-val-perturb.json). It does not yet:
-# smoothpolicy.evaluation.gym.perturb_check writes eval-perturb.json whatever the split, so a val step would
-# overwrite the test file; until it names the file by split (runs.eval_file_name("perturb", split=split)),
-# a plan on another split refuses to run its perturb-check steps (check_split_files).
-PERTURB_FILE_PER_SPLIT = False
 # Config fields that say where and how fast a run trains, not what it computes (up to the order of
 # floating-point reductions): trajectory-optimization workers and backend, the Ray address, the torch device
 # and thread count. A folder trained with other values of these is not stale.
@@ -450,25 +445,6 @@ def check_stale(
     return [s for s, _ in stale]
 
 
-def check_split_files(p: Plan) -> None:
-    """Refuse to run a ``perturb-check`` step on a split other than ``test`` while that command writes one file
-    for every split (:data:`PERTURB_FILE_PER_SPLIT`): it would overwrite the test split's ``eval-perturb.json``.
-
-    Raises:
-        UsageError: such a step is still to run (one sentence; nothing is touched).
-    """
-    if p.split == "test" or PERTURB_FILE_PER_SPLIT:
-        return
-    todo = [s for s in p.steps if s.argv[0] == "perturb-check" and not is_done(s)]
-    if todo:
-        raise UsageError(
-            f"--split {p.split}: step {todo[0].name!r} would run `perturb-check --split {p.split}`, which still "
-            f"writes {run_files.eval_file_name('perturb')} (the test split's file) whatever its split, so it "
-            f"would overwrite the test result; run {p.experiment.name} with --split test until perturb-check "
-            f"writes {run_files.eval_file_name('perturb', split=p.split)}."
-        )
-
-
 def check_commands(p: Plan, parser: argparse.ArgumentParser) -> Plan:
     """Parse every step's command with ``parser`` (the caller's: ``smoothpolicy.cli.build_parser()``, so
     that this package never imports the CLI) and build each training step's config (``args.config``).
@@ -682,7 +658,6 @@ def execute(
         raise UsageError(f"--jobs {jobs} must be >= 1 (steps run at once on this machine).")
     if parser is not None:
         p = check_commands(p, parser)
-    check_split_files(p)
     check_stale(p, retrain_stale=retrain_stale, echo=echo)
     info = machine()
     host = platform.node()
@@ -826,7 +801,6 @@ def reproduce_command(
     if dry_run:
         echo(describe(pl))
         return 0
-    check_split_files(pl)  # refused before anything is written
     if not retrain_stale:
         check_stale(pl)
     ensure_writable_dir(runs, "--runs")
@@ -843,7 +817,6 @@ def reproduce_command(
 
 
 __all__ = [
-    "PERTURB_FILE_PER_SPLIT",
     "RESOURCE_FIELDS",
     "SPLIT_COMMANDS",
     "BuiltConfig",
@@ -851,7 +824,6 @@ __all__ = [
     "Step",
     "check_commands",
     "check_preset",
-    "check_split_files",
     "check_stale",
     "describe",
     "execute",
