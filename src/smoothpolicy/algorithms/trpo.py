@@ -3,8 +3,8 @@
 The policy is a Gaussian MLP (400-300 tanh, state-independent log-std) behind a running observation
 normalizer (inside the saved :class:`~smoothpolicy.policies.ControlPolicy`, so ``load_policy`` maps raw
 observations to mean actions); the value network is a 100-100 tanh MLP on the same normalized input.
-One iteration: sample ``batch_size`` transitions, fold their observations into the normalizer, GAE,
-then a natural-gradient step (conjugate gradient on Fisher-vector products with damping) scaled to the
+One iteration: sample ``batch_size`` transitions, fold their observations into the normalizer (after the
+batch, or step by step while sampling: ``normalizer_update``), GAE, then a natural-gradient step (conjugate gradient on Fisher-vector products with damping) scaled to the
 KL bound and a backtracking line search that keeps the KL under ``max_kl`` and improves the objective,
 then Adam epochs on the value network.
 
@@ -26,7 +26,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -64,9 +64,23 @@ class TRPOConfig:
         activation: hidden activation of all networks (paper: tanh).
         log_std_init: initial log standard deviation of the Gaussian policy.
         normalize_obs: keep a running observation normalizer in front of policy and value networks.
+        normalizer_update: when the normalizer takes in a batch's observations: ``"after_sampling"``
+            folds the whole batch in after sampling and updates policy and value on the batch normalized
+            with the new statistics (so the policy of the step is not quite the one that sampled);
+            ``"while_sampling"`` folds each step's observations in before the policy acts on them and
+            updates on the observations normalized as the policy saw them (sb3's ``VecNormalize``).
+        init: network initialization: ``"paper"`` (B.1.1: U(±1/√fan_in), last layer ×0.1 with zero
+            bias), ``"uniform"`` (U(±1/√fan_in) everywhere: PyTorch's default ``nn.Linear``, i.e.
+            sb3-contrib with ``ortho_init=False``), ``"orthogonal"`` (SB3's default ``ortho_init``:
+            orthogonal weights with gain √2 in hidden layers, 0.01 on the policy output, 1 on the value
+            output, zero biases).
+        line_search_kl: the KL the line search bounds: ``"old_new"`` KL(π_old ‖ π_new), ``"new_old"``
+            KL(π_new ‖ π_old) (sb3-contrib); the natural-gradient step is the same (both have the Fisher
+            as Hessian).
         value_lr: Adam learning rate of the value network (paper: 1e-3).
         value_epochs: passes over the batch per iteration for the value network.
         value_minibatch: minibatch size of the value network's Adam steps.
+        value_adam_eps: Adam's ε of the value network (PyTorch's default 1e-8; SB3's policies use 1e-5).
         eval_every: evaluate the mean action on a separate environment every this many iterations.
         eval_episodes: episodes per evaluation (the best evaluated policy is kept as ``policy.pt``).
     """
@@ -89,9 +103,13 @@ class TRPOConfig:
     activation: str = "tanh"
     log_std_init: float = 0.0
     normalize_obs: bool = True
+    normalizer_update: Literal["after_sampling", "while_sampling"] = "after_sampling"
+    init: Literal["paper", "uniform", "orthogonal"] = "paper"
+    line_search_kl: Literal["old_new", "new_old"] = "old_new"
     value_lr: float = 1e-3
     value_epochs: int = 10
     value_minibatch: int = 256
+    value_adam_eps: float = 1e-8
     eval_every: int = 5
     eval_episodes: int = 10
 
@@ -100,7 +118,7 @@ class TRPOConfig:
             self,
             positive_int="iterations batch_size num_envs cg_iters line_search_steps value_epochs "
             "value_minibatch eval_every eval_episodes".split(),
-            positive=("max_kl", "value_lr"),
+            positive=("max_kl", "value_lr", "value_adam_eps"),
             unit=("gamma", "gae_lambda", "line_search_shrink"),
             nonneg=("damping",),
             widths=("policy_hidden", "value_hidden"),
@@ -201,10 +219,48 @@ def paper_init_(mlp: MLP, generator: torch.Generator) -> MLP:
     return mlp
 
 
+def uniform_init_(mlp: MLP, generator: torch.Generator) -> MLP:
+    """Every weight and bias ~ U(-k, k) with k = 1/sqrt(fan_in): the distribution of PyTorch's default
+    ``nn.Linear`` initialization (what sb3-contrib's policies get with ``ortho_init=False``), drawn from
+    ``generator``. In place; returns ``mlp``."""
+    with torch.no_grad():
+        for layer in (m for m in mlp.modules() if isinstance(m, nn.Linear)):
+            k = 1.0 / math.sqrt(layer.in_features)
+            layer.weight.copy_((torch.rand(layer.weight.shape, generator=generator) * 2 - 1) * k)
+            layer.bias.copy_((torch.rand(layer.bias.shape, generator=generator) * 2 - 1) * k)
+    return mlp
+
+
+def orthogonal_init_(mlp: MLP, generator: torch.Generator, output_gain: float) -> MLP:
+    """SB3's ``ortho_init``: orthogonal weights with gain √2 in the hidden layers and ``output_gain`` in
+    the last layer (SB3: 0.01 for the policy mean, 1 for the value), zero biases. In place; returns
+    ``mlp``."""
+    linears = [m for m in mlp.modules() if isinstance(m, nn.Linear)]
+    with torch.no_grad():
+        for i, layer in enumerate(linears):
+            gain = output_gain if i == len(linears) - 1 else math.sqrt(2.0)
+            nn.init.orthogonal_(layer.weight, gain=gain, generator=generator)
+            layer.bias.zero_()
+    return mlp
+
+
+def init_network_(mlp: MLP, kind: str, generator: torch.Generator, *, output_gain: float) -> MLP:
+    """Initialize ``mlp`` in place by :attr:`TRPOConfig.init` ``kind`` (``output_gain``: the orthogonal
+    last layer's gain); returns ``mlp``."""
+    if kind == "paper":
+        return paper_init_(mlp, generator)
+    if kind == "uniform":
+        return uniform_init_(mlp, generator)
+    if kind == "orthogonal":
+        return orthogonal_init_(mlp, generator, output_gain)
+    raise ValueError(f"init must be one of 'paper', 'uniform', 'orthogonal', got {kind!r}.")
+
+
 def build_actor_critic(
     cfg: TRPOConfig, obs_dim: int, act_dim: int, act_low, act_high, generator: torch.Generator, extra=None
 ) -> tuple[ControlPolicy, MLP]:
-    """The Gaussian policy (normalizer inside) and the value network, initialized as in B.1.1."""
+    """The Gaussian policy (normalizer inside) and the value network, initialized by ``cfg.init``
+    (default: B.1.1)."""
     policy = make_policy(
         "gaussian_mlp",
         obs_dim,
@@ -219,8 +275,10 @@ def build_actor_critic(
     )
     net = policy.net
     assert isinstance(net, GaussianMLP)
-    paper_init_(net.mean_net, generator)
-    value = paper_init_(MLP(obs_dim, 1, cfg.value_hidden, cfg.activation), generator)
+    init_network_(net.mean_net, cfg.init, generator, output_gain=0.01)
+    value = init_network_(
+        MLP(obs_dim, 1, cfg.value_hidden, cfg.activation), cfg.init, generator, output_gain=1.0
+    )
     return policy, value
 
 
@@ -266,15 +324,25 @@ def gaussian_kl(
 
 
 def conjugate_gradient(
-    avp: Callable[[torch.Tensor], torch.Tensor], b: torch.Tensor, iters: int, residual_tol: float = 1e-10
+    avp: Callable[[torch.Tensor], torch.Tensor],
+    b: torch.Tensor,
+    iters: int,
+    residual_tol: float = 1e-10,
+    x0: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Approximately solve ``A x = b`` for a symmetric positive definite ``A`` given by ``avp(v) = A v``.
 
     ``b: (p,)`` -> ``x: (p,)``; stops early when the squared residual falls below ``residual_tol``.
+    ``x0: (p,)`` is the starting point (default zero; sb3-contrib starts from 1e-4 · N(0, I), which costs
+    one more product ``A x0``).
     """
-    x = torch.zeros_like(b)
-    r = b.clone()
-    p = b.clone()
+    if x0 is None:
+        x = torch.zeros_like(b)
+        r = b.clone()
+    else:
+        x = x0.clone()
+        r = b - avp(x)
+    p = r.clone()
     rr = r @ r
     for _ in range(int(iters)):
         if rr < residual_tol:
@@ -368,9 +436,12 @@ def trpo_step(
     line_search_steps: int,
     line_search_shrink: float,
     extra_loss: Callable[[GaussianMLP, torch.Tensor], torch.Tensor] | None = None,
+    line_search_kl: str = "old_new",
+    cg_init: torch.Tensor | None = None,
 ) -> TRPOStepInfo:
     """One TRPO update of ``net`` in place: maximize ``mean(ratio · adv) − extra_loss(net, feats)``
-    subject to ``mean KL(π_old || π_new) ≤ max_kl``.
+    subject to ``mean KL(π_old || π_new) ≤ max_kl`` (``line_search_kl="new_old"``: KL(π_new || π_old),
+    sb3-contrib's).
 
     Args:
         net: Gaussian policy network on normalized observations.
@@ -378,7 +449,11 @@ def trpo_step(
         act: ``(n, act_dim)`` sampled actions.
         adv: ``(n,)`` advantages.
         extra_loss: a differentiable term the step also minimizes (e.g. SPaCIL's λ1 · R^π).
+        line_search_kl: ``"old_new"`` or ``"new_old"``, the KL the line search bounds (and reports).
+        cg_init: ``(p,)`` the conjugate gradient's starting point (default zero).
     """
+    if line_search_kl not in ("old_new", "new_old"):
+        raise ValueError(f"line_search_kl must be 'old_new' or 'new_old', got {line_search_kl!r}.")
     params = list(net.parameters())
     with torch.no_grad():
         old_mean = net(feats)
@@ -393,7 +468,9 @@ def trpo_step(
 
     obj, extra = objective()
     g = flat_grad(obj, params)
-    step_dir = conjugate_gradient(lambda v: fisher_vector_product(net, feats, v, damping), g, cg_iters)
+    step_dir = conjugate_gradient(
+        lambda v: fisher_vector_product(net, feats, v, damping), g, cg_iters, x0=cg_init
+    )
     shs = 0.5 * step_dir @ fisher_vector_product(net, feats, step_dir, damping)
     theta = flat_params(net)
     obj_before = float(obj.detach())
@@ -405,7 +482,10 @@ def trpo_step(
         for _ in range(int(line_search_steps)):
             set_flat_params_(net, theta + fraction * full_step)
             new_obj, _ = objective()
-            kl = gaussian_kl(old_mean, old_log_std, net(feats), net.log_std).mean()
+            if line_search_kl == "old_new":
+                kl = gaussian_kl(old_mean, old_log_std, net(feats), net.log_std).mean()
+            else:
+                kl = gaussian_kl(net(feats), net.log_std, old_mean, old_log_std).mean()
             if torch.isfinite(new_obj) and float(kl) <= max_kl and float(new_obj) > obj_before:
                 return TRPOStepInfo(
                     obj_before, float(new_obj), float(extra.detach()), float(kl), fraction, float(g.norm())
@@ -424,12 +504,19 @@ def fit_value(
     epochs: int,
     minibatch: int,
     generator: torch.Generator,
+    permutations: list[torch.Tensor] | None = None,
 ) -> float:
-    """Adam epochs of mean-squared error on ``feats: (n, obs_dim) -> target: (n,)``; returns the last loss."""
+    """Adam epochs of mean-squared error on ``feats: (n, obs_dim) -> target: (n,)``; returns the last loss.
+
+    Epoch ``e`` visits the batch in the order ``torch.randperm(n, generator=generator)`` in consecutive
+    minibatches of ``minibatch`` (the last one shorter), or in the order ``permutations[e]`` (``(n,)``
+    each) when given (e.g. the orders of another implementation's run)."""
     n = feats.shape[0]
     loss = torch.zeros(())
-    for _ in range(int(epochs)):
-        perm = torch.randperm(n, generator=generator)
+    if permutations is not None and len(permutations) != int(epochs):
+        raise ValueError(f"permutations must hold one order per epoch ({epochs}), got {len(permutations)}.")
+    for e in range(int(epochs)):
+        perm = torch.randperm(n, generator=generator) if permutations is None else permutations[e]
         for start in range(0, n, int(minibatch)):
             idx = perm[start : start + int(minibatch)]
             loss = ((value(feats[idx]).squeeze(-1) - target[idx]) ** 2).mean()
@@ -439,18 +526,43 @@ def fit_value(
     return float(loss.detach())
 
 
-def sample_actions(policy: ControlPolicy, generator: torch.Generator) -> Callable[[np.ndarray], np.ndarray]:
-    """``obs: (b, obs_dim) -> act: (b, act_dim)`` drawn from the Gaussian policy with ``generator``."""
+def sample_actions(
+    policy: ControlPolicy,
+    generator: torch.Generator,
+    seen: list[tuple[np.ndarray, torch.Tensor]] | None = None,
+) -> Callable[[np.ndarray], np.ndarray]:
+    """``obs: (b, obs_dim) -> act: (b, act_dim)`` drawn from the Gaussian policy with ``generator``.
+
+    With a list ``seen``, every call first folds ``obs`` into the policy's normalizer (if it has one) and
+    appends ``(obs, features)``, the normalized input the policy acted on (sb3's ``VecNormalize``
+    order: :attr:`TRPOConfig.normalizer_update` ``"while_sampling"``)."""
     net = policy.net
 
     def act_fn(obs: np.ndarray) -> np.ndarray:
         with torch.no_grad():
+            if seen is not None and policy.normalizer is not None:
+                policy.normalizer.update(torch.as_tensor(obs))
             feats = policy.features(torch.as_tensor(obs, dtype=torch.float32))
+            if seen is not None:
+                seen.append((np.array(obs, dtype=np.float64), feats))
             mean = net(feats)
             noise = torch.randn(mean.shape, generator=generator)
             return (mean + noise * net.std()).double().numpy()
 
     return act_fn
+
+
+def seen_features(seen: list[tuple[np.ndarray, torch.Tensor]], batch_obs: np.ndarray) -> torch.Tensor:
+    """The features :func:`sample_actions` recorded, step by step for all copies, in the batch's order
+    (environment by environment, as :class:`~smoothpolicy.sim.gym_utils.VecSampler` flattens):
+    ``(n, obs_dim)``. Raises ``RuntimeError`` if the recorded observations are not ``batch_obs``."""
+    obs = np.stack([o for o, _ in seen])  # (T, E, obs_dim)
+    feats = torch.stack([f for _, f in seen])
+    n = obs.shape[0] * obs.shape[1]
+    obs_flat = np.swapaxes(obs, 0, 1).reshape(n, -1)
+    if not np.array_equal(obs_flat, batch_obs):
+        raise RuntimeError("the observations the policy acted on are not the batch's, in its order.")
+    return feats.transpose(0, 1).reshape(n, -1).contiguous()
 
 
 def mean_action(policy: ControlPolicy) -> Callable[[torch.Tensor], torch.Tensor]:
@@ -542,10 +654,29 @@ def snapshot(module: nn.Module) -> dict[str, torch.Tensor]:
     return {k: v.detach().clone() for k, v in module.state_dict().items()}
 
 
+# Fields added after runs were saved without them, with the value those runs used (issue 17): a saved
+# config without one of them is read as having that value.
+_ADDED_FIELDS = {
+    "normalizer_update": "after_sampling",
+    "init": "paper",
+    "line_search_kl": "old_new",
+    "value_adam_eps": 1e-8,
+}
+
+
 def resume_check(saved: dict[str, Any], now: dict[str, Any]) -> list[str]:
     """Fields in which a resumed TRPO-family run's config differs, the iteration count aside (a run may
-    be extended)."""
-    return same_config_except("iterations", "trpo.iterations")(saved, now)
+    be extended). A TRPO config saved before a field existed (top level, or under ``trpo`` for the
+    GAIL family) counts as holding the value such runs used."""
+
+    def upgrade(cfg: dict[str, Any]) -> dict[str, Any]:
+        if "env_id" in cfg:
+            return {**_ADDED_FIELDS, **cfg}
+        if isinstance(cfg.get("trpo"), dict):
+            return {**cfg, "trpo": {**_ADDED_FIELDS, **cfg["trpo"]}}
+        return cfg
+
+    return same_config_except("iterations", "trpo.iterations")(upgrade(saved), upgrade(now))
 
 
 def train(
@@ -588,7 +719,7 @@ def train_with_hooks(
     net = policy.net
     assert isinstance(net, GaussianMLP)
     hooks.setup(policy, value, gen)
-    value_opt = torch.optim.Adam(value.parameters(), lr=cfg.value_lr)
+    value_opt = torch.optim.Adam(value.parameters(), lr=cfg.value_lr, eps=cfg.value_adam_eps)
     start, best_eval, env_steps = 0, -math.inf, 0
     if resume and run.has_checkpoint():
         state = run.load_checkpoint()
@@ -606,21 +737,26 @@ def train_with_hooks(
         run.truncate_metrics(start)
     # Episodes in flight are not checkpointed: a resumed run restarts them with iteration-derived seeds.
     sampler = VecSampler(cfg.env_id, cfg.num_envs, seed=cfg.seed * 100_003 + start * 1_009)
-    act_fn = sample_actions(policy, gen)
+    seen: list[tuple[np.ndarray, torch.Tensor]] | None = (
+        [] if cfg.normalizer_update == "while_sampling" else None
+    )
+    act_fn = sample_actions(policy, gen, seen)
     bar = progress_bar(
         range(start, cfg.iterations), desc=f"{run.algorithm} {cfg.env_id}", disable=not progress, leave=True
     )
     try:
         for it in bar:
             t0 = time.perf_counter()
+            if seen is not None:
+                seen.clear()
             batch = sampler.sample(act_fn, cfg.batch_size)
             t1 = time.perf_counter()
-            if policy.normalizer is not None:
+            if policy.normalizer is not None and seen is None:
                 policy.normalizer.update(torch.as_tensor(batch.obs))
             obs = torch.as_tensor(batch.obs, dtype=torch.float32)
             with torch.no_grad():
                 reward = hooks.reward(batch, obs)
-                feats = policy.features(obs)
+                feats = policy.features(obs) if seen is None else seen_features(seen, batch.obs)
                 next_feats = policy.features(torch.as_tensor(batch.next_obs, dtype=torch.float32))
                 v, v_next = (
                     value(feats).squeeze(-1).double().numpy(),
@@ -641,6 +777,7 @@ def train_with_hooks(
                 line_search_steps=cfg.line_search_steps,
                 line_search_shrink=cfg.line_search_shrink,
                 extra_loss=hooks.extra_loss(net, feats),
+                line_search_kl=cfg.line_search_kl,
             )
             value_loss = fit_value(
                 value,
