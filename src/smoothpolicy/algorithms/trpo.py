@@ -74,6 +74,11 @@ class TRPOConfig:
             sb3-contrib with ``ortho_init=False``), ``"orthogonal"`` (SB3's default ``ortho_init``:
             orthogonal weights with gain √2 in hidden layers, 0.01 on the policy output, 1 on the value
             output, zero biases).
+        kl_over_actions: how the KL of the bound (and of the Fisher) treats the action dimensions:
+            ``"sum"`` the KL of the joint diagonal Gaussian (TRPO's and the paper's), ``"mean"`` averaged
+            over the dimensions (sb3-contrib: its ``target_kl`` bounds KL / act_dim, so on Hopper's 3
+            actions it allows 3 × ``max_kl`` of joint KL); ``"mean"`` with ``max_kl``, ``damping`` equals
+            ``"sum"`` with ``act_dim`` × both.
         line_search_kl: the KL the line search bounds: ``"old_new"`` KL(π_old ‖ π_new), ``"new_old"``
             KL(π_new ‖ π_old) (sb3-contrib); the natural-gradient step is the same (both have the Fisher
             as Hessian).
@@ -105,6 +110,7 @@ class TRPOConfig:
     normalize_obs: bool = True
     normalizer_update: Literal["after_sampling", "while_sampling"] = "after_sampling"
     init: Literal["paper", "uniform", "orthogonal"] = "paper"
+    kl_over_actions: Literal["sum", "mean"] = "sum"
     line_search_kl: Literal["old_new", "new_old"] = "old_new"
     value_lr: float = 1e-3
     value_epochs: int = 10
@@ -358,14 +364,17 @@ def conjugate_gradient(
 
 
 def fisher_vector_product(
-    net: GaussianMLP, feats: torch.Tensor, v: torch.Tensor, damping: float
+    net: GaussianMLP, feats: torch.Tensor, v: torch.Tensor, damping: float, kl_over_actions: str = "sum"
 ) -> torch.Tensor:
     """``(F + damping I) v`` where ``F`` is the Hessian, at the current parameters, of the mean
-    ``KL(π_current(fixed) || π_θ)`` over ``feats: (n, obs_dim)`` (the Fisher information); ``v: (p,)``."""
+    ``KL(π_current(fixed) || π_θ)`` over ``feats: (n, obs_dim)`` (the Fisher information); ``v: (p,)``.
+    ``kl_over_actions="mean"``: the KL averaged over the action dimensions instead of summed (``F / act_dim``)."""
     params = list(net.parameters())
     mean = net(feats)
     log_std = net.log_std
     kl = gaussian_kl(mean.detach(), log_std.detach(), mean, log_std).mean()
+    if kl_over_actions == "mean":
+        kl = kl / mean.shape[-1]
     grad = flat_grad(kl, params, create_graph=True)
     hv = flat_grad(grad @ v, params)
     return hv + float(damping) * v
@@ -437,6 +446,7 @@ def trpo_step(
     line_search_shrink: float,
     extra_loss: Callable[[GaussianMLP, torch.Tensor], torch.Tensor] | None = None,
     line_search_kl: str = "old_new",
+    kl_over_actions: str = "sum",
     cg_init: torch.Tensor | None = None,
 ) -> TRPOStepInfo:
     """One TRPO update of ``net`` in place: maximize ``mean(ratio · adv) − extra_loss(net, feats)``
@@ -450,10 +460,15 @@ def trpo_step(
         adv: ``(n,)`` advantages.
         extra_loss: a differentiable term the step also minimizes (e.g. SPaCIL's λ1 · R^π).
         line_search_kl: ``"old_new"`` or ``"new_old"``, the KL the line search bounds (and reports).
+        kl_over_actions: ``"sum"`` (the KL of the joint Gaussian) or ``"mean"`` (averaged over the action
+            dimensions, sb3-contrib's): the KL of the Fisher, the bound and the report.
         cg_init: ``(p,)`` the conjugate gradient's starting point (default zero).
     """
     if line_search_kl not in ("old_new", "new_old"):
         raise ValueError(f"line_search_kl must be 'old_new' or 'new_old', got {line_search_kl!r}.")
+    if kl_over_actions not in ("sum", "mean"):
+        raise ValueError(f"kl_over_actions must be 'sum' or 'mean', got {kl_over_actions!r}.")
+    kl_scale = 1.0 / act.shape[-1] if kl_over_actions == "mean" else 1.0
     params = list(net.parameters())
     with torch.no_grad():
         old_mean = net(feats)
@@ -468,10 +483,12 @@ def trpo_step(
 
     obj, extra = objective()
     g = flat_grad(obj, params)
-    step_dir = conjugate_gradient(
-        lambda v: fisher_vector_product(net, feats, v, damping), g, cg_iters, x0=cg_init
-    )
-    shs = 0.5 * step_dir @ fisher_vector_product(net, feats, step_dir, damping)
+
+    def fvp(v: torch.Tensor) -> torch.Tensor:
+        return fisher_vector_product(net, feats, v, damping, kl_over_actions)
+
+    step_dir = conjugate_gradient(fvp, g, cg_iters, x0=cg_init)
+    shs = 0.5 * step_dir @ fvp(step_dir)
     theta = flat_params(net)
     obj_before = float(obj.detach())
     if not torch.isfinite(shs) or shs <= 0:
@@ -486,6 +503,8 @@ def trpo_step(
                 kl = gaussian_kl(old_mean, old_log_std, net(feats), net.log_std).mean()
             else:
                 kl = gaussian_kl(net(feats), net.log_std, old_mean, old_log_std).mean()
+            if kl_over_actions == "mean":
+                kl = kl * kl_scale
             if torch.isfinite(new_obj) and float(kl) <= max_kl and float(new_obj) > obj_before:
                 return TRPOStepInfo(
                     obj_before, float(new_obj), float(extra.detach()), float(kl), fraction, float(g.norm())
@@ -659,6 +678,7 @@ def snapshot(module: nn.Module) -> dict[str, torch.Tensor]:
 _ADDED_FIELDS = {
     "normalizer_update": "after_sampling",
     "init": "paper",
+    "kl_over_actions": "sum",
     "line_search_kl": "old_new",
     "value_adam_eps": 1e-8,
 }
@@ -778,6 +798,7 @@ def train_with_hooks(
                 line_search_shrink=cfg.line_search_shrink,
                 extra_loss=hooks.extra_loss(net, feats),
                 line_search_kl=cfg.line_search_kl,
+                kl_over_actions=cfg.kl_over_actions,
             )
             value_loss = fit_value(
                 value,
