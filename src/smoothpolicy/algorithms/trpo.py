@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -209,6 +209,23 @@ def sb3_reference(cfg: TRPOConfig, seed: int | None = None) -> tuple[Any, Any]:
         device="cpu",
     )
     return model, env
+
+
+# The options under which our TRPO's update is sb3-contrib's (tests/algorithms/test_trpo_parity.py checks
+# one update against its ``train()``); ``init="uniform"`` is :func:`sb3_reference`'s ``ortho_init=False``.
+SB3_MATCHING: dict[str, Any] = {
+    "kl_over_actions": "mean",
+    "line_search_kl": "new_old",
+    "normalizer_update": "while_sampling",
+    "init": "uniform",
+    "value_adam_eps": 1e-5,
+}
+
+
+def sb3_matching(cfg: TRPOConfig) -> TRPOConfig:
+    """``cfg`` with :data:`SB3_MATCHING`: the same update as :func:`sb3_reference` (up to the random streams
+    and the conjugate gradient's 1e-4 · N(0, I) start)."""
+    return replace(cfg, **SB3_MATCHING)
 
 
 def paper_init_(mlp: MLP, generator: torch.Generator) -> MLP:
