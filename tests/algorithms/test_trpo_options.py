@@ -60,6 +60,7 @@ def test_uniform_init_is_pytorch_default_linear_distribution():
         assert float(layer.weight.detach().std()) == pytest.approx(k / math.sqrt(3), rel=0.1)
     # unlike "paper", the output layer is not shrunk
     paper_out, uniform_out = _linears(_build("paper")[0])[-1], _linears(mean_net)[-1]
+    paper_out, uniform_out = paper_out.requires_grad_(False), uniform_out.requires_grad_(False)
     assert float(paper_out.bias.abs().max()) == 0 and float(uniform_out.bias.abs().max()) > 0
     assert float(uniform_out.weight.std()) > 5 * float(paper_out.weight.std())
 
