@@ -75,7 +75,7 @@ def test_orthogonal_init_has_sb3_gains():
             small = w @ w.T if w.shape[0] <= w.shape[1] else w.T @ w  # orthonormal rows or columns × gain
             eye = torch.eye(small.shape[0], dtype=torch.float64)
             torch.testing.assert_close(small, gain**2 * eye, rtol=0, atol=1e-5 * gain**2)  # float32 weights
-            assert float(layer.bias.abs().max()) == 0
+            assert float(layer.bias.detach().abs().max()) == 0
 
 
 def test_while_sampling_normalizes_each_step_as_the_policy_saw_it():
