@@ -1,0 +1,406 @@
+"""Paired learning curves of our TRPO and sb3-contrib's TRPO (issue 17, item 1: TRPO parity).
+
+Arms (``--arms``):
+
+- ``ours``: our TRPO with the quick preset (:func:`trpo_preset`, the `expert` defaults): batch 5000 over 8
+  copies, γ 0.99, GAE λ 0.97, KL 0.01, CG 10 / damping 0.01, line search ×0.8 × 10, critic 10 epochs × 256
+  at 1e-3, 400-300 / 100-100 tanh, log-std 0, observation normalization.
+- ``ours-sb3``: the same with :data:`smoothpolicy.algorithms.trpo.SB3_MATCHING` (KL averaged over the
+  action dimensions, KL(new‖old) in the line search, per-step normalizer, PyTorch-default init, Adam ε
+  1e-5): one update of it equals sb3-contrib's ``train()`` (tests/algorithms/test_trpo_parity.py).
+- ``sb3``: sb3-contrib's TRPO with the same hyperparameters (:func:`sb3_reference`, ``ortho_init=False``),
+  the comparison behind docs/RESULTS.md's 53 %.
+- ``sb3-zoo``: sb3-contrib's TRPO with rl-baselines3-zoo's tuned MuJoCo hyperparameters (2 copies × 1024
+  steps, minibatch 128, γ 0.99, λ 0.95, CG 25 / damping 0.1, 20 critic epochs at 1e-3, observation and
+  reward normalization, SB3's default 64-64 tanh networks with orthogonal init): the issue's second target.
+
+Every arm and seed is evaluated every ``--every`` environment steps (and at the end) by its mean action on
+the same ``--eval-episodes`` seeded episodes (paired starts). The report gives, per budget point, each
+arm's mean return over seeds with a 95 % percentile-bootstrap interval over seeds and the ratio of its
+mean to sb3's with a 95 % interval (seeds resampled independently per arm: the arms share evaluation
+starts, not random streams). Issue 17's target: ``ours`` ≥ 0.9 × ``sb3`` at each budget, and ``ours`` ≥
+``sb3-zoo`` at 300k Hopper steps.
+
+    # issue 17's sizes: Hopper-v5 5 seeds × 250k and 3 seeds × 1M (with sb3-zoo), Walker2d-v5 3 seeds × 250k
+    OMP_NUM_THREADS=1 python benchmarks/trpo_parity.py --suite issue17 --out runs/trpo-parity
+    # one setting
+    OMP_NUM_THREADS=1 python benchmarks/trpo_parity.py --env Hopper-v5 --steps 250000 --seeds 0 1 2 3 4
+    # smoke test (seconds): 1 seed, 2 iterations of 1000 steps, 2 evaluation episodes
+    OMP_NUM_THREADS=1 python benchmarks/trpo_parity.py --quick --out /tmp/trpo-parity-smoke
+
+Each finished (setting, arm, seed) is written to ``OUT/curves/*.json`` and skipped when the script runs
+again, so an interrupted suite continues where it stopped (our runs also resume inside a run from their
+checkpoint; an sb3-contrib run restarts). ``OUT/report.json`` and ``OUT/report.md`` are rewritten after
+every run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+ARMS = ("ours", "ours-sb3", "sb3", "sb3-zoo")
+EVAL_SEED = 10**7  # the evaluation episodes' starts: env.reset(seed=EVAL_SEED + k), the same for every arm
+BOOT_RESAMPLES, BOOT_SEED = 10_000, 20_240_601
+
+# rl-baselines3-zoo hyperparams/trpo.yml, the MuJoCo defaults (Hopper-v4, Walker2d-v4 "Tuned")
+ZOO_MUJOCO = dict(
+    n_envs=2,
+    n_steps=1024,
+    batch_size=128,
+    gamma=0.99,
+    gae_lambda=0.95,
+    sub_sampling_factor=1,
+    cg_max_steps=25,
+    cg_damping=0.1,
+    n_critic_updates=20,
+    learning_rate=1e-3,
+)
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One comparison: an environment, a budget, seeds, arms and the evaluation schedule."""
+
+    env_id: str
+    steps: int
+    seeds: tuple[int, ...]
+    arms: tuple[str, ...]
+    every: int
+    eval_episodes: int
+    batch_size: int = 5000
+
+    @property
+    def name(self) -> str:
+        return f"{self.env_id}-{self.steps}"
+
+    def points(self) -> list[int]:
+        """The environment-step counts at which every arm is evaluated (the last one is ``steps``)."""
+        return sorted({*range(self.every, self.steps, self.every), self.steps})
+
+
+def suite(name: str, arms: tuple[str, ...] | None) -> list[Setting]:
+    if name == "issue17":
+        return [
+            Setting("Hopper-v5", 250_000, (0, 1, 2, 3, 4), arms or ("ours", "ours-sb3", "sb3"), 50_000, 10),
+            Setting("Walker2d-v5", 250_000, (0, 1, 2), arms or ("ours", "ours-sb3", "sb3"), 50_000, 10),
+            Setting("Hopper-v5", 1_000_000, (0, 1, 2), arms or ARMS, 100_000, 10),
+        ]
+    raise ValueError(f"unknown suite {name!r}")
+
+
+# --------------------------------------------------------------------------------------------------
+# Evaluation
+# --------------------------------------------------------------------------------------------------
+
+
+def evaluate(act_fn, env_id: str, episodes: int) -> list[float]:
+    """Returns of ``act_fn``'s actions on the ``episodes`` shared evaluation starts."""
+    from smoothpolicy.sim.gym_utils import run_episodes
+
+    return [float(r) for r in run_episodes(act_fn, env_id, episodes, seed=EVAL_SEED).returns]
+
+
+def _sb3_act_fn(model, env):
+    def act(obs: torch.Tensor) -> torch.Tensor:
+        a, _ = model.predict(env.normalize_obs(obs.double().numpy()), deterministic=True)
+        return torch.as_tensor(np.asarray(a), dtype=torch.float32)
+
+    return act
+
+
+# --------------------------------------------------------------------------------------------------
+# Arms
+# --------------------------------------------------------------------------------------------------
+
+
+def _our_config(setting: Setting, arm: str, seed: int):
+    from smoothpolicy.algorithms.trpo import sb3_matching, trpo_preset
+
+    iterations = -(-setting.steps // setting.batch_size)
+    cfg = trpo_preset("quick", setting.env_id, seed=seed)
+    cfg = replace(
+        cfg, iterations=iterations, batch_size=setting.batch_size, eval_every=10**6, eval_episodes=1
+    )
+    return sb3_matching(cfg) if arm == "ours-sb3" else cfg
+
+
+def run_ours(setting: Setting, arm: str, seed: int, out: Path) -> dict[str, Any]:
+    """Our TRPO through its own loop with a hook that evaluates at the budget points."""
+    from smoothpolicy.algorithms.trpo import TRPOHooks, mean_action, resume_check, train_with_hooks
+    from smoothpolicy.runs import RunFolder
+
+    points = setting.points()
+
+    class Curve(TRPOHooks):
+        """Evaluates the mean action when the environment steps reach a budget point (the training's
+        random streams are not touched: plain TRPO's run)."""
+
+        def __init__(self) -> None:
+            self.steps, self.curve = 0, []
+
+        def setup(self, policy, value, generator) -> None:
+            self.policy = policy
+
+        def after_update(self, batch, obs, step) -> dict[str, float]:
+            before, self.steps = self.steps, self.steps + batch.size
+            crossed = [p for p in points if before < p <= self.steps]
+            if not crossed:
+                return {}
+            rets = evaluate(mean_action(self.policy), setting.env_id, setting.eval_episodes)
+            self.curve += [{"point": p, "env_steps": self.steps, "returns": rets} for p in crossed]
+            return {"curve_return": float(np.mean(rets))}
+
+        def state_dict(self) -> dict[str, Any]:
+            return {"curve_json": torch.tensor(list(json.dumps(self.curve).encode()), dtype=torch.uint8)}
+
+        def load_state_dict(self, state) -> None:
+            self.curve = json.loads(bytes(state["curve_json"].tolist()).decode())
+            self.steps = int(state["env_steps"])
+
+    cfg = _our_config(setting, arm, seed)
+    folder = out / "runs" / f"{setting.name}-{arm}-seed{seed}"
+    resume = (folder / "checkpoint.pt").exists()
+    run = RunFolder(folder, "trpo", asdict(cfg), resume=resume, check=resume_check, meta={"device": "cpu"})
+    hooks = Curve()
+    train_with_hooks(cfg, run, hooks, resume=resume, progress=False)
+    return {"curve": hooks.curve, "config": asdict(cfg)}
+
+
+def _sb3_model(setting: Setting, arm: str, seed: int):
+    from smoothpolicy.algorithms.trpo import sb3_reference
+
+    if arm == "sb3":
+        return sb3_reference(_our_config(setting, "ours", seed), seed=seed)
+    from sb3_contrib import TRPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    zoo = dict(ZOO_MUJOCO)
+    env = VecNormalize(make_vec_env(setting.env_id, n_envs=zoo.pop("n_envs"), seed=seed), gamma=zoo["gamma"])
+    return TRPO("MlpPolicy", env, seed=seed, device="cpu", **zoo), env
+
+
+def run_sb3(setting: Setting, arm: str, seed: int, out: Path) -> dict[str, Any]:
+    """sb3-contrib's TRPO; evaluated after the update that crosses each budget point."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    model, env = _sb3_model(setting, arm, seed)
+    points = setting.points()
+    curve: list[dict[str, Any]] = []
+
+    def record(final: bool) -> None:
+        """Evaluate now for every budget point reached (all the remaining ones at the end)."""
+        done = {c["point"] for c in curve}
+        todo = [p for p in points if p not in done and (final or p <= model.num_timesteps)]
+        if todo:
+            rets = evaluate(_sb3_act_fn(model, env), setting.env_id, setting.eval_episodes)
+            curve.extend({"point": p, "env_steps": int(model.num_timesteps), "returns": rets} for p in todo)
+
+    class Curve(BaseCallback):
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_start(self) -> None:  # the previous rollout's update has run
+            record(final=False)
+
+    try:
+        model.learn(total_timesteps=setting.steps, callback=Curve())
+        record(final=True)
+    finally:
+        env.close()
+    return {
+        "curve": curve,
+        "config": {k: v for k, v in model.__dict__.items() if isinstance(v, (int, float, str))},
+    }
+
+
+# --------------------------------------------------------------------------------------------------
+# Report
+# --------------------------------------------------------------------------------------------------
+
+
+def _boot_means(values: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    idx = rng.integers(0, len(values), size=(BOOT_RESAMPLES, len(values)))
+    return values[idx].mean(axis=1)
+
+
+def summarize(setting: Setting, results: dict[tuple[str, int], dict[str, Any]]) -> dict[str, Any]:
+    """Per budget point and arm: the mean over seeds of each seed's mean evaluation return, its 95 %
+    bootstrap interval over seeds, and the ratio to ``sb3`` with its interval."""
+    rows = []
+    for point in setting.points():
+        row: dict[str, Any] = {"env_steps": point}
+        per_arm: dict[str, np.ndarray] = {}
+        for arm in setting.arms:
+            vals = [
+                float(np.mean(c["returns"]))
+                for s in setting.seeds
+                for c in results.get((arm, s), {}).get("curve", [])
+                if c["point"] == point
+            ]
+            if not vals:
+                continue
+            v = np.asarray(vals)
+            per_arm[arm] = v
+            boot = _boot_means(v, np.random.default_rng(BOOT_SEED))
+            row[arm] = {
+                "mean": float(v.mean()),
+                "ci95": [float(q) for q in np.quantile(boot, [0.025, 0.975])],
+                "seeds": vals,
+            }
+        if "sb3" in per_arm:
+            ref = _boot_means(per_arm["sb3"], np.random.default_rng(BOOT_SEED + 1))
+            for arm, v in per_arm.items():
+                if arm == "sb3" or per_arm["sb3"].mean() == 0:
+                    continue
+                ratio = _boot_means(v, np.random.default_rng(BOOT_SEED)) / ref
+                row[arm]["ratio_to_sb3"] = float(v.mean() / per_arm["sb3"].mean())
+                row[arm]["ratio_ci95"] = [float(q) for q in np.quantile(ratio, [0.025, 0.975])]
+        rows.append(row)
+    return {"setting": asdict(setting), "points": rows}
+
+
+def markdown(summaries: list[dict[str, Any]]) -> str:
+    """The report's tables: mean return over seeds [95 % interval] per arm, and each arm's ratio to sb3."""
+    lines = []
+    for s in summaries:
+        st = s["setting"]
+        arms = st["arms"]
+        ratios = [a for a in arms if a != "sb3"] if "sb3" in arms else []
+        lines += [f"### {st['env_id']}, {len(st['seeds'])} seeds, {st['steps']:,} steps", ""]
+        header = ["env steps", *arms, *(f"{a} / sb3" for a in ratios)]
+        lines += ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
+        for row in s["points"]:
+            cells = [f"{row['env_steps']:,}"]
+            for arm in arms:
+                a = row.get(arm)
+                cells.append(
+                    "–" if a is None else f"{a['mean']:.0f} [{a['ci95'][0]:.0f}, {a['ci95'][1]:.0f}]"
+                )
+            for arm in ratios:
+                a = row.get(arm, {})
+                cells.append(
+                    f"{a['ratio_to_sb3']:.2f} [{a['ratio_ci95'][0]:.2f}, {a['ratio_ci95'][1]:.2f}]"
+                    if "ratio_to_sb3" in a
+                    else "–"
+                )
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------------
+# Main
+# --------------------------------------------------------------------------------------------------
+
+
+def _fail(msg: str) -> None:
+    print(f"error: {msg}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--suite", choices=["issue17"], help="run issue 17's three settings")
+    ap.add_argument("--env", default="Hopper-v5")
+    ap.add_argument("--steps", type=int, default=250_000, help="environment steps per run")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    ap.add_argument("--arms", nargs="+", help=f"subset of {', '.join(ARMS)}")
+    ap.add_argument("--every", type=int, default=50_000, help="evaluate every this many environment steps")
+    ap.add_argument("--eval-episodes", type=int, default=10)
+    ap.add_argument(
+        "--quick", action="store_true", help="smoke test: 1 seed, 2 iterations of 1000 steps, 2 episodes"
+    )
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--out", default="runs/trpo-parity")
+    args = ap.parse_args(argv)
+
+    arms = tuple(args.arms) if args.arms else None
+    for arm in arms or ():
+        if arm not in ARMS:
+            _fail(f"--arms holds {arm!r}; use some of {', '.join(ARMS)}.")
+    for name in ("steps", "every", "eval_episodes", "threads"):
+        if getattr(args, name) < 1:
+            _fail(f"--{name.replace('_', '-')} must be a positive integer, got {getattr(args, name)}.")
+    from smoothpolicy.runio import UsageError
+    from smoothpolicy.sim.gym_utils import check_env_id
+
+    try:
+        check_env_id(args.env)
+    except UsageError as err:
+        _fail(str(err))
+    torch.set_num_threads(args.threads)
+
+    if args.quick:
+        settings = [Setting(args.env, 2000, (args.seeds[0],), arms or ARMS, 1000, 2, batch_size=1000)]
+    elif args.suite:
+        settings = suite(args.suite, arms)
+    else:
+        settings = [
+            Setting(
+                args.env,
+                args.steps,
+                tuple(args.seeds),
+                arms or ("ours", "ours-sb3", "sb3"),
+                args.every,
+                args.eval_episodes,
+            )
+        ]
+
+    from smoothpolicy.runio import atomic_write_bytes, atomic_write_json
+
+    out = Path(args.out)
+    (out / "curves").mkdir(parents=True, exist_ok=True)
+    machine = {
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "machine": platform.machine(),
+        "threads": args.threads,
+    }
+    summaries = []
+    for setting in settings:
+        results: dict[tuple[str, int], dict[str, Any]] = {}
+        for seed in setting.seeds:
+            for arm in setting.arms:
+                path = out / "curves" / f"{setting.name}-{arm}-seed{seed}.json"
+                if path.exists():
+                    results[(arm, seed)] = json.loads(path.read_text())
+                    continue
+                t0 = time.perf_counter()
+                res = (run_ours if arm.startswith("ours") else run_sb3)(setting, arm, seed, out)
+                res.update(
+                    arm=arm,
+                    seed=seed,
+                    env_id=setting.env_id,
+                    seconds=time.perf_counter() - t0,
+                    machine=machine,
+                )
+                atomic_write_json(path, res)
+                results[(arm, seed)] = res
+                last = res["curve"][-1]
+                print(
+                    f"{setting.name} {arm} seed {seed}: {last['env_steps']} steps, return {np.mean(last['returns']):.1f} "
+                    f"({res['seconds']:.0f} s)",
+                    flush=True,
+                )
+                summaries_now = [*summaries, summarize(setting, results)]
+                atomic_write_json(out / "report.json", {"summaries": summaries_now, "machine": machine})
+                atomic_write_bytes(out / "report.md", markdown(summaries_now).encode())
+        summaries.append(summarize(setting, results))
+    atomic_write_json(out / "report.json", {"summaries": summaries, "machine": machine})
+    atomic_write_bytes(out / "report.md", markdown(summaries).encode())
+    print(markdown(summaries))
+
+
+if __name__ == "__main__":
+    main()
