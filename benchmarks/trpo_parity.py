@@ -225,6 +225,95 @@ def run_sb3(setting: Setting, arm: str, seed: int, out: Path) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------------------------------
+# Probe: the two updates on the same batches (minutes, no learning curve)
+# --------------------------------------------------------------------------------------------------
+
+
+def probe(env_id: str, iterations: int, seed: int) -> list[dict[str, float]]:
+    """Train our default TRPO for ``iterations`` and, on each batch, also apply sb3-contrib's update rule
+    (``kl_over_actions="mean"``, ``line_search_kl="new_old"``) to a copy of the policy; record both steps'
+    surrogate gain, joint KL(old ‖ new) and length, and how far the batch's re-normalization moved the
+    policy (KL between the policy on the observations normalized as sampled and as re-normalized)."""
+    import copy
+
+    from smoothpolicy.algorithms.trpo import (
+        build_actor_critic,
+        fit_value,
+        flat_params,
+        gae,
+        gaussian_kl,
+        sample_actions,
+        trpo_preset,
+        trpo_step,
+    )
+    from smoothpolicy.sim.gym_utils import VecSampler, env_info
+
+    cfg = trpo_preset("quick", env_id, seed=seed)
+    info = env_info(env_id)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    policy, value = build_actor_critic(cfg, info.obs_dim, info.act_dim, info.act_low, info.act_high, gen, {})
+    net = policy.net
+    opt = torch.optim.Adam(value.parameters(), lr=cfg.value_lr)
+    sampler = VecSampler(env_id, cfg.num_envs, seed=cfg.seed * 100_003)
+    act_fn = sample_actions(policy, gen)
+    step_kw = dict(
+        max_kl=cfg.max_kl,
+        damping=cfg.damping,
+        cg_iters=cfg.cg_iters,
+        line_search_steps=cfg.line_search_steps,
+        line_search_shrink=cfg.line_search_shrink,
+    )
+    rows = []
+    try:
+        for it in range(iterations):
+            batch = sampler.sample(act_fn, cfg.batch_size)
+            obs = torch.as_tensor(batch.obs, dtype=torch.float32)
+            with torch.no_grad():
+                sampled_mean = net(policy.features(obs))
+            policy.normalizer.update(torch.as_tensor(batch.obs))
+            with torch.no_grad():
+                feats = policy.features(obs)
+                old_mean, log_std = net(feats), net.log_std.detach().clone()
+                drift = float(gaussian_kl(sampled_mean, log_std, old_mean, log_std).mean())
+                nxt = policy.features(torch.as_tensor(batch.next_obs, dtype=torch.float32))
+                v, vn = value(feats).squeeze(-1).double().numpy(), value(nxt).squeeze(-1).double().numpy()
+            adv, target = gae(batch.reward, v, vn, batch.terminated, batch.end, cfg.gamma, cfg.gae_lambda)
+            a = torch.as_tensor(adv, dtype=torch.float32)
+            a = (a - a.mean()) / (a.std() + 1e-8)
+            act = torch.as_tensor(batch.act, dtype=torch.float32)
+            theta = flat_params(net)
+            other = copy.deepcopy(net)
+            row: dict[str, float] = {"iteration": it + 1, "renormalization_kl": drift}
+            for name, module, kw in (
+                ("ours", net, {}),
+                ("sb3", other, {"kl_over_actions": "mean", "line_search_kl": "new_old"}),
+            ):
+                st = trpo_step(module, feats, act, a, **step_kw, **kw)
+                with torch.no_grad():
+                    joint = float(gaussian_kl(old_mean, log_std, module(feats), module.log_std).mean())
+                row[f"{name}_surrogate_gain"] = st.surrogate_after - st.surrogate_before
+                row[f"{name}_joint_kl"] = joint
+                row[f"{name}_step_norm"] = float((flat_params(module) - theta).norm())
+                row[f"{name}_step_fraction"] = st.step_fraction
+            fit_value(
+                value,
+                opt,
+                feats,
+                torch.as_tensor(target, dtype=torch.float32),
+                epochs=cfg.value_epochs,
+                minibatch=cfg.value_minibatch,
+                generator=gen,
+            )
+            rets = batch.episode_returns
+            row["train_return"] = float(rets.mean()) if len(rets) else float("nan")
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    finally:
+        sampler.close()
+    return rows
+
+
+# --------------------------------------------------------------------------------------------------
 # Report
 # --------------------------------------------------------------------------------------------------
 
@@ -321,6 +410,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument(
         "--quick", action="store_true", help="smoke test: 1 seed, 2 iterations of 1000 steps, 2 episodes"
     )
+    ap.add_argument(
+        "--probe",
+        type=int,
+        metavar="ITERATIONS",
+        help="instead of curves: our default TRPO for this many iterations, with sb3-contrib's update rule "
+        "applied to a copy of the policy on each batch (OUT/probe-ENV.json)",
+    )
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", default="runs/trpo-parity")
     args = ap.parse_args(argv)
@@ -329,7 +425,13 @@ def main(argv: list[str] | None = None) -> None:
     for arm in arms or ():
         if arm not in ARMS:
             _fail(f"--arms holds {arm!r}; use some of {', '.join(ARMS)}.")
-    for name in ("steps", "every", "eval_episodes", "threads"):
+    for name in (
+        "steps",
+        "every",
+        "eval_episodes",
+        "threads",
+        *(("probe",) if args.probe is not None else ()),
+    ):
         if getattr(args, name) < 1:
             _fail(f"--{name.replace('_', '-')} must be a positive integer, got {getattr(args, name)}.")
     from smoothpolicy.runio import UsageError
@@ -341,6 +443,20 @@ def main(argv: list[str] | None = None) -> None:
         _fail(str(err))
     torch.set_num_threads(args.threads)
 
+    from smoothpolicy.runio import atomic_write_bytes, atomic_write_json
+
+    out = Path(args.out)
+    if args.probe is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        rows = probe(args.env, args.probe, args.seeds[0])
+        keys = [k for k in rows[0] if k != "iteration"]
+        means = {k: float(np.mean([r[k] for r in rows])) for k in keys}
+        atomic_write_json(
+            out / f"probe-{args.env}.json",
+            {"env_id": args.env, "seed": args.seeds[0], "rows": rows, "means": means},
+        )
+        print(json.dumps({"means": means}, indent=1))
+        return
     if args.quick:
         settings = [Setting(args.env, 2000, (args.seeds[0],), arms or ARMS, 1000, 2, batch_size=1000)]
     elif args.suite:
@@ -357,9 +473,6 @@ def main(argv: list[str] | None = None) -> None:
             )
         ]
 
-    from smoothpolicy.runio import atomic_write_bytes, atomic_write_json
-
-    out = Path(args.out)
     (out / "curves").mkdir(parents=True, exist_ok=True)
     machine = {
         "python": platform.python_version(),
