@@ -273,3 +273,5 @@ def test_sb3_contrib_bounds_the_kl_averaged_over_action_dimensions(monkeypatch):
     d_ours = ours["ours_actor"] - ours["theta0"]
     assert ours["step"].kl <= MAX_KL < sums["step"].kl
     assert float(d_ours.norm()) < 0.8 * float(d_sb3.norm())
+    # and sb3-contrib's step gains more surrogate on the same batch (here 0.090 against 0.055)
+    assert sums["step"].surrogate_after > 1.3 * ours["step"].surrogate_after > 0
