@@ -32,7 +32,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from smoothpolicy.config import Presets, check
+from smoothpolicy.config import Presets, check, field_defaults
 from smoothpolicy.policies import MLP, ControlPolicy, GaussianMLP, make_policy, save_policy
 from smoothpolicy.runs import RunFolder, same_config_except
 
@@ -690,27 +690,18 @@ def snapshot(module: nn.Module) -> dict[str, torch.Tensor]:
     return {k: v.detach().clone() for k, v in module.state_dict().items()}
 
 
-# Fields added after runs were saved without them, with the value those runs used (issue 17): a saved
-# config without one of them is read as having that value.
-_ADDED_FIELDS = {
-    "normalizer_update": "after_sampling",
-    "init": "paper",
-    "kl_over_actions": "sum",
-    "line_search_kl": "old_new",
-    "value_adam_eps": 1e-8,
-}
-
-
 def resume_check(saved: dict[str, Any], now: dict[str, Any]) -> list[str]:
     """Fields in which a resumed TRPO-family run's config differs, the iteration count aside (a run may
-    be extended). A TRPO config saved before a field existed (top level, or under ``trpo`` for the
-    GAIL family) counts as holding the value such runs used."""
+    be extended). A field missing from a TRPO config saved before it existed (top level, or under ``trpo``
+    for the GAIL family) stands for its default (:func:`~smoothpolicy.config.field_defaults`: the
+    behaviour such runs had)."""
+    defaults = field_defaults(TRPOConfig)
 
     def upgrade(cfg: dict[str, Any]) -> dict[str, Any]:
         if "env_id" in cfg:
-            return {**_ADDED_FIELDS, **cfg}
+            return {**defaults, **cfg}
         if isinstance(cfg.get("trpo"), dict):
-            return {**cfg, "trpo": {**_ADDED_FIELDS, **cfg["trpo"]}}
+            return {**cfg, "trpo": {**defaults, **cfg["trpo"]}}
         return cfg
 
     return same_config_except("iterations", "trpo.iterations")(upgrade(saved), upgrade(now))
