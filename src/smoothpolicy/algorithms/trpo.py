@@ -8,6 +8,11 @@ batch, or step by step while sampling: ``normalizer_update``), GAE, then a natur
 KL bound and a backtracking line search that keeps the KL under ``max_kl`` and improves the objective,
 then Adam epochs on the value network.
 
+Our defaults follow the paper (the KL of Eq. 2 is the joint Gaussian's); :data:`SB3_MATCHING` /
+:func:`sb3_matching` are the options under which one update equals sb3-contrib's ``TRPO.train()``
+(tests/algorithms/test_trpo_parity.py): above all its KL is averaged over the action dimensions, so its
+``target_kl`` allows act_dim × as much joint KL (docs/BENCHMARKS.md, "TRPO parity").
+
 ``trpo_step`` accepts ``extra_loss(net, feats) -> scalar``, a differentiable term subtracted from the
 surrogate (SPaCIL's λ1 · policy smoothness); the line search checks the full objective.
 
