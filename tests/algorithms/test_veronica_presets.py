@@ -1,6 +1,8 @@
 """VERONICA presets are named, frozen config instances (issue 14 item 2), not dicts merged into a default:
 every task × preset resolves field for field to what the dict-merge presets gave (``oracles/veronica_presets.json``,
-written once from that code before the change), and the tables cannot be changed behind a caller's back."""
+written once from that code before the change; since then one deliberate change: ``quick/kuka7-reach`` took the
+val-chosen issue-13 levers, docs/TUNING.md "kuka7 precision"), and the tables cannot be changed behind a caller's
+back."""
 
 from __future__ import annotations
 

@@ -261,9 +261,13 @@ QUICK: MappingProxyType[str, VeronicaConfig] = MappingProxyType({
     "kuka5-reach": VeronicaConfig(
         task="kuka5-reach", num_trajectories=200, hidden=(64, 64, 64), epochs=40, admm_iterations=4, lr=1e-3,
         lr_adv=5e-3, eps=5e-3, batch_size=256, alpha=0.1),
+    # kuka7 (issue 13, TUNING.md "kuka7 precision"): the kuka3 levers (on-policy relabelling, coupling 0.1,
+    # action_scale "limits", N = 500, batch 1024); of the two networks tried on val the 2×256 MLP at lr 2e-3
+    # (median 0.042 m) beat the paper's residual 256 at lr 1e-3 (0.050 m).
     "kuka7-reach": VeronicaConfig(
-        task="kuka7-reach", num_trajectories=200, network="residual_mlp", hidden=(256,), epochs=20,
-        admm_iterations=3, lr=1e-3, lr_adv=1e-4, eps=5e-3, grad_clip=1.0, batch_size=256, alpha=0.1),
+        task="kuka7-reach", num_trajectories=500, hidden=(256, 256), epochs=8, admm_iterations=4, patience=4,
+        lr=2e-3, lr_adv=1e-4, eps=5e-3, grad_clip=1.0, batch_size=1024, alpha=0.1, on_policy=250,
+        coupling=0.1, solver_max_iter=100, action_scale="limits"),
     # contact TO costs ~0.5-1 s per solve on one core: 100 trajectories × 3 ADMM iterations is a few
     # minutes; standing on the rigid foot is unstable open-loop, so (as the cart-pole) the policy also
     # learns the TO's feedback law around its trajectories (augment)
