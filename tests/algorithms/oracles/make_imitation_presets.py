@@ -52,8 +52,8 @@ def resolved() -> dict[str, dict]:
             )
     for name in ("medium", "Quick", ""):
         for key, make in (
-            (f"trpo/{name}/error", lambda: trpo_preset(name, "Hopper-v5")),
-            (f"gail/{name}/error", lambda: gail_preset(name, "Hopper-v5", smooth=False)),
+            (f"trpo/{name}/error", lambda n=name: trpo_preset(n, "Hopper-v5")),
+            (f"gail/{name}/error", lambda n=name: gail_preset(n, "Hopper-v5", smooth=False)),
         ):
             try:
                 make()
