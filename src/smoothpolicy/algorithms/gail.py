@@ -25,8 +25,10 @@ regularizer on changes no other random stream.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Literal
 
 import numpy as np
@@ -35,9 +37,13 @@ import torch.nn.functional as F
 from torch import nn
 
 from smoothpolicy.algorithms.trpo import (
+    OTHER_ENVS,
+    TRPO_PAPER,
+    TRPO_QUICK,
     TRPOConfig,
     TRPOHooks,
     TRPOStepInfo,
+    env_family,
     paper_init_,
     resume_check,
     snapshot,
@@ -137,6 +143,12 @@ class GAILConfig:
         return "spacil" if (self.lambda1 > 0 or self.lambda2 > 0) else "gail"
 
 
+# ----------------------------------------------------------------------------------------- presets
+# Presets are named config instances (DESIGN.md conventions, 2): one frozen SPaCIL config per preset and
+# environment family (trpo.env_family: the Gymnasium id before its version; a family not listed takes the
+# row OTHER_ENVS), its generator the TRPO preset's row (trpo.TRPO_QUICK / TRPO_PAPER). GAIL is the same row
+# with λ1 = λ2 = 0. A run's config is its row with the environment, seed, demonstrations and options given
+# (``dataclasses.replace``), never a dict merged into another.
 PRESETS = ("quick", "paper")
 
 # The quick preset's smoothness weights where they differ from Table 3. With our batch-mean terms Table 3's
@@ -146,30 +158,42 @@ PRESETS = ("quick", "paper")
 QUICK_LAMBDAS = {"Hopper": {"lambda1": 300.0, "lambda2": 1.0}}
 
 
+def _spacil(trpo: TRPOConfig, lambdas: Mapping[str, float]) -> GAILConfig:
+    return GAILConfig(trpo=trpo, lambda1=lambdas["lambda1"], lambda2=lambdas["lambda2"])
+
+
+# paper: TRPO of Appendix B.2 (batch 50000, 500 iterations; Reacher 5000 and 200), λ of Table 3 (a family not
+# in Table 3: Hopper's λ, as table3()).
+PAPER: MappingProxyType[str, GAILConfig] = MappingProxyType(
+    {family: _spacil(TRPO_PAPER[family], table3(family)) for family in (*TABLE3, OTHER_ENVS)}
+)
+# quick: TRPO quick (batch 5000, γ 0.99) for 100 iterations (Reacher 60) with 5 evaluation episodes, λ of
+# QUICK_LAMBDAS where given (Hopper) else Table 3; a Hopper run (500k environment steps) took 5–8 minutes on a
+# shared 2-core machine with one torch thread, final evaluation included.
+QUICK: MappingProxyType[str, GAILConfig] = MappingProxyType(
+    {
+        family: _spacil(
+            replace(TRPO_QUICK[family], iterations=60 if family == "Reacher" else 100, eval_episodes=5),
+            QUICK_LAMBDAS.get(family, table3(family)),
+        )
+        for family in (*TABLE3, OTHER_ENVS)
+    }
+)
+_BY_NAME = {"quick": QUICK, "paper": PAPER}
+
+
 def gail_preset(
     name: str, env_id: str, *, smooth: bool, demos: str = "", seed: int = 0, **overrides: Any
 ) -> GAILConfig:
-    """``paper``: TRPO of Appendix B.2 (batch 50000, 500 iterations; Reacher 5000 and 200), λ of Table 3.
-    ``quick``: batch 5000, γ 0.99, 100 iterations (Reacher 60), λ of :data:`QUICK_LAMBDAS` where given (Hopper)
-    else Table 3; a Hopper run (500k environment steps) took 5–8 minutes on a shared 2-core machine with one
-    torch thread, final evaluation included.
-
-    ``smooth=False`` gives GAIL (λ1 = λ2 = 0); everything else is shared.
-    """
+    """The ``quick`` or ``paper`` SPaCIL config (:data:`QUICK`, :data:`PAPER`; the row of ``env_id``'s family)
+    for ``env_id`` with generator seed ``seed``, ``demos`` and ``overrides`` (top-level fields); ``smooth=False``
+    gives GAIL (λ1 = λ2 = 0), everything else shared. A new frozen instance, validated."""
     if name not in PRESETS:
         trpo_preset(name, env_id)  # the one error sentence of an unknown preset
-    lam = table3(env_id)
-    trpo = trpo_preset(name, env_id, seed=seed)
-    if name == "quick":
-        trpo = replace(trpo, iterations=60 if env_id.startswith("Reacher") else 100, eval_episodes=5)
-        lam = QUICK_LAMBDAS.get(env_id.split("-")[0], lam)
-    base: dict[str, Any] = {
-        "trpo": trpo,
-        "demos": demos,
-        "lambda1": lam["lambda1"] if smooth else 0.0,
-        "lambda2": lam["lambda2"] if smooth else 0.0,
-    }
-    return GAILConfig(**{**base, **overrides})
+    row = _BY_NAME[name][env_family(env_id)]
+    trpo = replace(row.trpo, env_id=env_id, seed=seed)
+    lambdas = {} if smooth else {"lambda1": 0.0, "lambda2": 0.0}
+    return replace(row, **{"trpo": trpo, "demos": demos, **lambdas, **overrides})
 
 
 # --------------------------------------------------------------------------------------------------

@@ -31,6 +31,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Literal
 
 import numpy as np
@@ -136,38 +137,65 @@ class TRPOConfig:
         )
 
 
-def paper_trpo_settings(env_id: str) -> dict[str, Any]:
-    """γ, τ, batch size and iterations of SPaCIL Appendix B.2 for ``env_id``."""
-    name = env_id.split("-")[0]
-    if name == "Reacher":
-        return {"gamma": 0.99, "gae_lambda": 0.95, "batch_size": 5000, "iterations": 200}
-    lam = 0.99 if name in ("Hopper", "Walker2d") else 0.97
-    return {"gamma": 0.995, "gae_lambda": lam, "batch_size": 50000, "iterations": 500}
+# ----------------------------------------------------------------------------------------- presets
+# Presets are named config instances (DESIGN.md conventions, 2): one frozen TRPOConfig per preset and
+# environment family (the Gymnasium id before its version: ``Hopper`` for ``Hopper-v5``), written out where
+# it differs from the defaults; a family not listed takes the row :data:`OTHER_ENVS`. A run's config is its
+# row with the environment asked for and the options given (``dataclasses.replace``), never a dict merged
+# into another. The rows' ``env_id`` is the family's v5 id (the other row's the default's).
+OTHER_ENVS = "*"  # the key of the row of every environment family not listed
+# SPaCIL Appendix B.2: batch 50000, 500 iterations (Reacher 5000 and 200), γ 0.995 (Reacher 0.99), τ 0.99 for
+# Hopper/Walker2d (Reacher 0.95, the others 0.97), evaluation on 20 episodes after every iteration.
+TRPO_PAPER: MappingProxyType[str, TRPOConfig] = MappingProxyType({
+    "Reacher": TRPOConfig(env_id="Reacher-v5", iterations=200, batch_size=5000, gamma=0.99, gae_lambda=0.95,
+                          eval_every=1, eval_episodes=20),
+    "Hopper": TRPOConfig(env_id="Hopper-v5", iterations=500, batch_size=50000, gamma=0.995, gae_lambda=0.99,
+                         eval_every=1, eval_episodes=20),
+    "Walker2d": TRPOConfig(env_id="Walker2d-v5", iterations=500, batch_size=50000, gamma=0.995, gae_lambda=0.99,
+                           eval_every=1, eval_episodes=20),
+    "HalfCheetah": TRPOConfig(env_id="HalfCheetah-v5", iterations=500, batch_size=50000, gamma=0.995,
+                              gae_lambda=0.97, eval_every=1, eval_episodes=20),
+    "Ant": TRPOConfig(env_id="Ant-v5", iterations=500, batch_size=50000, gamma=0.995, gae_lambda=0.97,
+                      eval_every=1, eval_episodes=20),
+    OTHER_ENVS: TRPOConfig(iterations=500, batch_size=50000, gamma=0.995, gae_lambda=0.97, eval_every=1,
+                           eval_episodes=20),
+})  # fmt: skip
+# quick: batch 5000, γ = 0.99, the paper's τ capped at 0.97 (so Reacher 0.95, the others 0.97), 200 iterations
+# (Reacher 100): minutes on 2 cores. Only Reacher differs from the defaults.
+TRPO_QUICK: MappingProxyType[str, TRPOConfig] = MappingProxyType({
+    "Reacher": TRPOConfig(env_id="Reacher-v5", iterations=100, batch_size=5000, gamma=0.99, gae_lambda=0.95),
+    "Hopper": TRPOConfig(env_id="Hopper-v5", iterations=200, batch_size=5000, gamma=0.99, gae_lambda=0.97),
+    "Walker2d": TRPOConfig(env_id="Walker2d-v5", iterations=200, batch_size=5000, gamma=0.99, gae_lambda=0.97),
+    "HalfCheetah": TRPOConfig(env_id="HalfCheetah-v5", iterations=200, batch_size=5000, gamma=0.99,
+                              gae_lambda=0.97),
+    "Ant": TRPOConfig(env_id="Ant-v5", iterations=200, batch_size=5000, gamma=0.99, gae_lambda=0.97),
+    OTHER_ENVS: TRPOConfig(iterations=200, batch_size=5000, gamma=0.99, gae_lambda=0.97),
+})  # fmt: skip
 
 
-def _paper(env_id: str = "Hopper-v5", **overrides: Any) -> TRPOConfig:
-    """Appendix B.2: batch 50000, 500 iterations (Reacher 5000 and 200), env-specific γ/τ, eval on 20 episodes
-    after every iteration."""
-    return TRPOConfig(
-        env_id=env_id, **{**paper_trpo_settings(env_id), "eval_episodes": 20, "eval_every": 1, **overrides}
-    )
+def env_family(env_id: str) -> str:
+    """The preset tables' key of ``env_id``: its name before the version (``Hopper-v5`` → ``Hopper``) where a
+    table has that row, else :data:`OTHER_ENVS`."""
+    family = env_id.split("-")[0]
+    return family if family in TRPO_PAPER else OTHER_ENVS
 
 
-def _quick(env_id: str = "Hopper-v5", **overrides: Any) -> TRPOConfig:
-    """Batch 5000, γ = 0.99, the paper's τ (at most 0.97), 200 iterations (Reacher 100): minutes on 2 cores."""
-    lam = min(paper_trpo_settings(env_id)["gae_lambda"], 0.97)
-    iterations = 100 if env_id.startswith("Reacher") else 200
-    return TRPOConfig(
-        env_id=env_id,
-        **{"gamma": 0.99, "gae_lambda": lam, "batch_size": 5000, "iterations": iterations, **overrides},
-    )
+def _row(table: Mapping[str, TRPOConfig], env_id: str, overrides: Mapping[str, Any]) -> TRPOConfig:
+    """The row of ``env_id``'s family in ``table`` for ``env_id``, with ``overrides`` (a new frozen instance,
+    validated by its ``__post_init__``)."""
+    return replace(table[env_family(env_id)], env_id=env_id, **overrides)
 
 
-TRPO_PRESETS = Presets("TRPO", quick=_quick, paper=_paper)
+TRPO_PRESETS = Presets(
+    "TRPO",
+    quick=lambda env_id="Hopper-v5", **overrides: _row(TRPO_QUICK, env_id, overrides),
+    paper=lambda env_id="Hopper-v5", **overrides: _row(TRPO_PAPER, env_id, overrides),
+)
 
 
 def trpo_preset(name: str, env_id: str = "Hopper-v5", **overrides: Any) -> TRPOConfig:
-    """The named TRPO preset (:data:`TRPO_PRESETS`: ``quick``, ``paper``) for ``env_id`` with ``overrides``."""
+    """The named TRPO preset (:data:`TRPO_PRESETS`: ``quick`` = :data:`TRPO_QUICK`, ``paper`` =
+    :data:`TRPO_PAPER`, the row of ``env_id``'s family) for ``env_id`` with ``overrides``."""
     return TRPO_PRESETS(name, env_id=env_id, **overrides)
 
 
