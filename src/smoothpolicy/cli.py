@@ -15,7 +15,7 @@ import sys
 from collections.abc import Sequence
 
 from smoothpolicy import __version__
-from smoothpolicy.commands import Formatter, add_no_progress, add_parser, call, log
+from smoothpolicy.commands import Formatter, add_no_progress, add_parser, call
 from smoothpolicy.commands.train import (  # noqa: F401  (re-exported: the config builders of the train commands)
     add_demos,
     add_expert,
@@ -92,10 +92,10 @@ def _add_perturb_check(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_cmd_perturb_check)
 
 
-def _cmd_perturb_check(args: argparse.Namespace) -> None:
-    from smoothpolicy.algorithms.experts import perturb_check_command
+def _cmd_perturb_check(args: argparse.Namespace) -> int:
+    from smoothpolicy.commands.evaluate import run_perturb_check
 
-    print(call(perturb_check_command, args))
+    return call(run_perturb_check, args)
 
 
 # --- `smoothpolicy evaluate`, `smoothpolicy compare` (the robustness protocol) ----------------------------
@@ -127,10 +127,10 @@ def _add_eval_options(
 
 
 def _eval_settings(args: argparse.Namespace):
-    from smoothpolicy.config import apply_overrides, overrides_from_args
-    from smoothpolicy.reporting.compare import EvalSettings
+    from smoothpolicy.commands.evaluate import eval_settings_of
+    from smoothpolicy.config import overrides_from_args
 
-    return apply_overrides(EvalSettings(progress=not args.no_progress), overrides_from_args(args))
+    return eval_settings_of(overrides_from_args(args), progress=not args.no_progress)
 
 
 def _add_evaluate(sub: argparse._SubParsersAction) -> None:
@@ -148,14 +148,9 @@ def _add_evaluate(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from smoothpolicy.algorithms.baselines import load_or_compute_baseline
-    from smoothpolicy.reporting.compare import evaluate_command
+    from smoothpolicy.commands.evaluate import run_evaluate
 
-    labels = [s for s in args.disturbance.split(",") if s.strip()]
-    evaluate_command(
-        args.run, labels, _eval_settings(args), baseline_provider=load_or_compute_baseline, log=log
-    )
-    return 0
+    return run_evaluate(args.run, args.disturbance.split(","), _eval_settings(args))
 
 
 def _add_compare(sub: argparse._SubParsersAction) -> None:
@@ -188,13 +183,9 @@ def _add_compare(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from smoothpolicy.algorithms.baselines import load_or_compute_baseline
-    from smoothpolicy.reporting.compare import compare_command, comparison_labels
+    from smoothpolicy.commands.evaluate import run_compare
 
-    compare_command(args.runs, args.out, comparison_labels(args.zeta, args.mass, args.also), _eval_settings(args),
-                    baseline_provider=load_or_compute_baseline, reuse_only=args.reuse_only, title=args.title,
-                    log=log)  # fmt: skip
-    return 0
+    return call(run_compare, args, settings=_eval_settings(args))
 
 
 # --- `smoothpolicy reproduce`: the papers' tables and figures, one command each -------------------------
