@@ -14,6 +14,18 @@ import dataclasses
 from collections.abc import Callable
 
 from smoothpolicy import runs as run_files
+from smoothpolicy.reproduce.calls import (
+    CompareRuns,
+    Demos,
+    Evaluate,
+    Expert,
+    Fields,
+    PerturbCheck,
+    TrainImitation,
+    TrainPPO,
+    TrainSB3,
+    TrainVeronica,
+)
 from smoothpolicy.reproduce.spec import (
     Compare,
     CostTable,
@@ -55,14 +67,14 @@ def veronica_run(
     name: str | None = None,
     label: str | None = None,
     home: str | None = None,
-    extra: tuple[str, ...] = (),
+    fields: Fields = (),
     quick_s: float = 360.0,
 ) -> Run:
-    """``smoothpolicy train veronica --task TASK --reg REG --preset PRESET [extra]``."""
+    """``smoothpolicy train veronica --task TASK --reg REG --preset PRESET [fields]``."""
     short = task.replace("-reach", "").replace("-swingup", "")
     return Run(
         name=name or f"{short}-{reg}",
-        command=("train", "veronica", "--task", task, "--reg", reg, "--preset", preset, *extra),
+        call=TrainVeronica(task=task, reg=reg, preset=preset, fields=fields),
         label=label or {"none": "none", "gaussian": "Gaussian", "ar": "AR", "sar": "SAR"}[reg],
         done_file=run_files.eval_file_name(
             "model"
@@ -102,17 +114,7 @@ def disturbance_eval(
     outputs = tuple(eval_file_name(d, mode) for mode in modes for d in disturbances)
     return Evaluation(
         run=run,
-        command=(
-            "evaluate",
-            "--episodes",
-            str(episodes),
-            "--disturbance",
-            ",".join(disturbances),
-            "--seed",
-            "0",
-            "--cache",
-            CACHE,
-        ),
+        call=Evaluate(episodes=episodes, disturbances=disturbances, seed=0, cache=CACHE),
         outputs=outputs,
         quick_s=8.0 * len(disturbances) * len(modes) if quick_s is None else quick_s,
     )
@@ -125,18 +127,7 @@ def robustness_compare(
     return Compare(
         name=name,
         runs=runs,
-        options=(
-            "--episodes",
-            str(episodes),
-            "--seed",
-            "0",
-            "--cache",
-            CACHE,
-            "--also",
-            "sensor:0.05",
-            "--title",
-            title,
-        ),
+        call=CompareRuns(episodes=episodes, seed=0, cache=CACHE, also=("sensor:0.05",), title=title),
     )
 
 
@@ -315,7 +306,7 @@ def _veronica_eps(preset: str) -> ExperimentSpec:
             preset,
             name=f"kuka3-sar-eps{e}",
             label=f"ε = {e}",
-            extra=("--eps", e),
+            fields=(("eps", e),),
             quick_s=300,
         )
         for e in ("0.01", "0.025", "0.05")
@@ -341,7 +332,7 @@ def _veronica_ppo(preset: str) -> ExperimentSpec:
     ar, sar = _kuka3("ar", preset), _kuka3("sar", preset)
     ppo = Run(
         name="kuka3-ppo",
-        command=("train", "ppo", "--match-samples", "@kuka3-sar"),
+        call=TrainPPO(match_samples="@kuka3-sar"),
         label="PPO",
         resumable=False,
         quick_s=180,
@@ -368,25 +359,22 @@ def _veronica_ppo(preset: str) -> ExperimentSpec:
 
 
 def _veronica_cartpole(preset: str) -> ExperimentSpec:
-    extra: tuple[str, ...] = ()
+    fields: Fields = ()
     episodes = EPISODES
     if preset == "tiny":  # test-only: seconds, not a result
-        extra = (
-            "--num-trajectories",
-            "4",
-            "--epochs",
-            "2",
-            "--admm-iterations",
-            "1",
-            "--eval-episodes",
-            "2",
-            "--workers",
-            "0",
+        fields = (
+            ("num_trajectories", "4"),
+            ("epochs", "2"),
+            ("admm_iterations", "1"),
+            ("eval_episodes", "2"),
+            ("workers", "0"),
         )
         episodes = 3
     train_preset = "quick" if preset == "tiny" else preset
     regs = ("sar",) if preset == "tiny" else ("gaussian", "sar")  # tiny: one run, for the test's speed
-    runs = tuple(veronica_run("cartpole-swingup", reg, train_preset, extra=extra, quick_s=70) for reg in regs)
+    runs = tuple(
+        veronica_run("cartpole-swingup", reg, train_preset, fields=fields, quick_s=70) for reg in regs
+    )
     names = tuple(r.name for r in runs)
     return ExperimentSpec(
         runs=runs,
@@ -501,7 +489,7 @@ def _imitation_runs(env: str, preset: str, home: str) -> tuple[Run, Run, Run, Ru
     q = {"Reacher": (300, 240, 240), "Hopper": (660, 420, 420)}.get(env, (1800, 900, 900))
     expert = Run(
         name=f"{low}-expert",
-        command=("expert", "--env", gym_id, "--preset", preset),
+        call=Expert(env=gym_id, preset=preset),
         label="Expert",
         seeded=False,
         home=home,
@@ -509,7 +497,7 @@ def _imitation_runs(env: str, preset: str, home: str) -> tuple[Run, Run, Run, Ru
     )
     demos = Run(
         name=f"{low}-demos.npz",
-        command=("demos", f"@{low}-expert"),
+        call=Demos(expert=f"@{low}-expert"),
         label="Demonstrations",
         seeded=False,
         output="file",
@@ -523,7 +511,7 @@ def _imitation_runs(env: str, preset: str, home: str) -> tuple[Run, Run, Run, Ru
             label=algo.upper() if algo == "gail" else "SPaCIL",
             home=home,
             quick_s=q[i],
-            command=("train", algo, "--env", gym_id, "--demos", f"@{low}-demos.npz", "--preset", preset),
+            call=TrainImitation(algorithm=algo, env=gym_id, demos=f"@{low}-demos.npz", preset=preset),
             done_file=run_files.eval_file_name("final"),
         )
         for i, algo in ((1, "gail"), (2, "spacil"))
@@ -541,7 +529,7 @@ def _spacil_table1(preset: str) -> ExperimentSpec:
         evals.append(
             Evaluation(
                 run=expert.name,
-                command=("perturb-check", "--noise", "0", "--episodes", "100", "--j-trajectories", "150"),
+                call=PerturbCheck(noise=("0",), episodes=100, j_trajectories=150),
                 outputs=(run_files.eval_file_name("perturb"),),
                 quick_s=60,
             )
@@ -575,7 +563,7 @@ def _spacil_table1(preset: str) -> ExperimentSpec:
 
 def _spacil_perturb(preset: str) -> ExperimentSpec:
     envs = SPACIL_QUICK_ENVS if preset == "quick" else SPACIL_ENVS
-    episodes, traj = ("20", "20") if preset == "quick" else ("100", "150")
+    episodes, traj = (20, 20) if preset == "quick" else (100, 150)
     runs, evals, rows = [], [], []
     for env in envs:
         expert, demos, _, spacil = _imitation_runs(env, preset, "spacil-table1")
@@ -584,15 +572,7 @@ def _spacil_perturb(preset: str) -> ExperimentSpec:
         evals.append(
             Evaluation(
                 run=spacil.name,
-                command=(
-                    "perturb-check",
-                    "--noise",
-                    ",".join(PERTURB_LEVELS),
-                    "--episodes",
-                    episodes,
-                    "--j-trajectories",
-                    traj,
-                ),
+                call=PerturbCheck(noise=PERTURB_LEVELS, episodes=episodes, j_trajectories=traj),
                 outputs=(run_files.eval_file_name("perturb"),),
                 quick_s=240,
             )
@@ -611,22 +591,25 @@ def _spacil_perturb(preset: str) -> ExperimentSpec:
 
 # issue 16 item 3: the peers' smoothness methods side by side. The coefficients are untuned starting points
 # (the preset's α for BC/VERONICA; below for SB3); a tuning pass on the val split comes before any claim.
-ZOO_KUKA3 = (  # (label, reg, extra options); none/gaussian/ar/sar are veronica-table1's runs (shared)
+ZOO_KUKA3: tuple[
+    tuple[str, str, Fields], ...
+] = (  # (label, reg, further VeronicaConfig fields); none/gaussian/ar/sar
+    # are veronica-table1's runs (shared)
     ("none", "none", ()),
     ("Gaussian", "gaussian", ()),
     ("CAPS spatial", "caps-spatial", ()),
     ("CAPS temporal", "caps-temporal", ()),
     ("LCP", "lcp", ()),
-    ("spectral norm", "none", ("--spectral-norm", "true")),
+    ("spectral norm", "none", (("spectral_norm", "true"),)),
     ("AR (SR²L)", "ar", ()),
     ("SAR", "sar", ()),
 )
-ZOO_SB3 = (  # (label, name, options) of `train sb3-ppo|sb3-sac --env Pendulum-v1`
+ZOO_SB3: tuple[tuple[str, str, Fields], ...] = (  # (label, name, SB3Config fields) of `train sb3-ppo|sb3-sac`
     ("none", "none", ()),
-    ("CAPS", "caps", ("--reg", "caps-spatial", "--coef", "0.5", "--temporal-coef", "0.5")),
-    ("LCP", "lcp", ("--reg", "lcp", "--coef", "0.1")),
-    ("AR (SR²L)", "ar", ("--reg", "ar", "--coef", "1", "--eps", "0.05")),
-    ("SAR", "sar", ("--reg", "sar", "--coef", "1", "--eps", "0.05")),
+    ("CAPS", "caps", (("reg", "caps-spatial"), ("coef", "0.5"), ("temporal_coef", "0.5"))),
+    ("LCP", "lcp", (("reg", "lcp"), ("coef", "0.1"))),
+    ("AR (SR²L)", "ar", (("reg", "ar"), ("coef", "1"), ("eps", "0.05"))),
+    ("SAR", "sar", (("reg", "sar"), ("coef", "1"), ("eps", "0.05"))),
 )
 ZOO_SB3_STEPS = {"quick": {"ppo": "100000", "sac": "15000"}, "paper": {"ppo": "500000", "sac": "50000"}}
 
@@ -639,16 +622,16 @@ def _smoothness_zoo(preset: str) -> ExperimentSpec:
         else:
             name = "kuka3-spectral-norm" if extra else None
             kuka.append(
-                veronica_run("kuka3-reach", reg, preset, name=name, label=label, extra=extra, quick_s=300)
+                veronica_run("kuka3-reach", reg, preset, name=name, label=label, fields=extra, quick_s=300)
             )
     sb3 = []
     for algo in ("ppo", "sac"):
         steps = ZOO_SB3_STEPS[preset][algo]
         for label, short, options in ZOO_SB3:
+            fields = (("env", "Pendulum-v1"), ("steps", steps), ("eval_episodes", "20"), *options)
             sb3.append(Run(
                 name=f"pendulum-{algo}-{short}",
-                command=("train", f"sb3-{algo}", "--env", "Pendulum-v1", "--steps", steps, "--eval-episodes", "20",
-                         *options),
+                call=TrainSB3(algorithm=f"sb3-{algo}", fields=fields),
                 label=label, done_file=run_files.eval_file_name("final"), resumable=False,
                 quick_s=600 if algo == "ppo" else 900,
             ))  # fmt: skip

@@ -1,10 +1,13 @@
-"""Plan an experiment into ``smoothpolicy`` commands, and run them resumably, one process per step.
+"""Plan an experiment into calls (sub-commands with typed fields), and run them resumably, one process per step.
 
-Each step runs as ``python -m smoothpolicy ...`` in a child process (not ``cli.main`` in this process):
-the exact command of the report is what ran and can be copied; SB3's global seeding, torch's thread count
-and MuJoCo state never leak from one step into the next; a crash or an out-of-memory kill of one step
-leaves the orchestrator alive to say which step failed; and each step's output goes to its own log file.
-Ctrl-C reaches the child too (same process group); the runner waits for it to save and exits with 130.
+A step is a call (:mod:`smoothpolicy.reproduce.calls`); its command line (``Step.argv``: what ``--dry-run``,
+the report and the step's record show) is rendered from it. Each step runs in a child process,
+``python -m smoothpolicy.reproduce.child STEP.json`` (the call as JSON beside the step's log), which runs the
+call through the same functions as the CLI's handler of its sub-command, so the command line shown does
+what ran and can be copied; SB3's global seeding, torch's thread count and MuJoCo state never leak from one
+step into the next; a crash or an out-of-memory kill of one step leaves the orchestrator alive to say which
+step failed; and each step's output goes to its own log file. Ctrl-C reaches the child too (same process
+group); the runner waits for it to save and exits with 130. Nothing here parses a command line.
 
 A step is *done* when its record (``<folder>/.steps/<id>.json``, written after the command exits 0) holds
 the same command and its output files exist; a rerun skips it. A training step that was interrupted is
@@ -12,7 +15,7 @@ continued with ``--resume`` when its folder has ``checkpoint.pt``, else started 
 
 The same command can mean another configuration once a preset changes (``--preset quick`` is a name, not
 the values behind it). So a training folder that holds a run (finished, or a checkpoint to resume) is
-also compared with the config its command builds now (:func:`check_commands` builds it), field by field
+also compared with the config its call builds now (:func:`build_configs` builds it), field by field
 (:func:`smoothpolicy.runs.config_changes`), leaving out :data:`RESOURCE_FIELDS`; a field its
 ``config.json`` lacks counts as the field's default. A difference makes the step *stale*: ``--dry-run``
 shows it with the changed fields, and a run refuses to start (exit 2, nothing touched) unless
@@ -40,6 +43,7 @@ from typing import Literal
 
 from smoothpolicy import __version__
 from smoothpolicy import runs as run_files
+from smoothpolicy.reproduce.calls import Call
 from smoothpolicy.reproduce.registry import CACHE, EXPERIMENTS, PRESETS
 from smoothpolicy.reproduce.spec import Experiment, ExperimentSpec, Run, format_seconds, run_by_name
 from smoothpolicy.runio import UsageError, atomic_write_json
@@ -55,7 +59,7 @@ RESOURCE_FIELDS = ("workers", "backend", "address", "device", "torch_threads")
 
 @dataclass(frozen=True)
 class BuiltConfig:
-    """The config a training step's command builds now (:func:`check_commands`), as JSON.
+    """The config a training step's call builds now (:func:`build_configs`), as JSON.
 
     Attributes:
         config: the config as its trainer writes it into ``config.json`` (:func:`smoothpolicy.runs.config_dict`).
@@ -69,12 +73,12 @@ class BuiltConfig:
 
 @dataclass(frozen=True)
 class Step:
-    """One resolved command.
+    """One resolved call.
 
     Attributes:
         kind: ``train`` (a :class:`Run`), ``evaluate`` (an evaluation command) or ``report`` (``compare``).
         name: what the progress line calls it (e.g. ``kuka3-sar-seed0``).
-        argv: the ``smoothpolicy`` arguments that run it (without ``--resume``).
+        argv: the ``smoothpolicy`` arguments of its call (``call.argv()``, without ``--resume``).
         identity: the arguments that define its result (``argv`` without ``--backend``/``--address``).
         path: the run folder, output file or report folder.
         done_files: files that exist once it has finished.
@@ -84,6 +88,7 @@ class Step:
         home: the experiment whose folder holds the output (another one's for a shared run).
         after: records of the steps whose outputs it reads; it is done only if its record is newer
             (a retrained run makes its evaluations and reports run again).
+        call: what it runs (:mod:`smoothpolicy.reproduce.calls`), paths filled in.
     """
 
     kind: Literal["train", "evaluate", "report"]
@@ -98,6 +103,7 @@ class Step:
     estimate_s: float
     home: str
     after: tuple[Path, ...] = ()
+    call: Call | None = None
 
     @property
     def command(self) -> str:
@@ -117,7 +123,7 @@ class Plan:
     report_dir: Path
     run_paths: tuple[tuple[tuple[str, int | None], Path], ...]
     split: str = "test"  # the evaluation split of the evaluate/compare steps and the report
-    # record -> the config the training step's command builds now (filled by check_commands)
+    # record -> the config the training step's call builds now (filled by build_configs)
     configs: dict[Path, BuiltConfig] = field(default_factory=dict, compare=False)
 
     def run_path(self, name: str, seed: int | None) -> Path:
@@ -189,7 +195,6 @@ def plan(
     exp = get_experiment(name)
     check_preset(exp, preset)
     check_split(split)
-    split_opts = () if split == "test" else ("--split", split)
     if backend not in (None, "local", "ray"):
         raise UsageError(f"--backend {backend!r} is not known; accepted: local, ray.")
     if address is not None and backend != "ray":
@@ -208,45 +213,40 @@ def plan(
         for s in seeds if run.seeded else (None,):
             paths[(run.name, s)] = base(run) / (run.name if s is None else f"{run.name}-seed{s}")
 
-    def resolve(tokens: Sequence[str], seed: int | None) -> list[str]:
-        out = []
-        for t in tokens:
+    def resolver(seed: int | None) -> Callable[[str], str]:
+        """``@cache`` -> the cache folder, ``@NAME`` -> the path of run NAME (of ``seed``), else as it is."""
+
+        def resolve(t: str) -> str:
             if t == CACHE:
-                out.append(str(cache))
-            elif t.startswith("@"):
+                return str(cache)
+            if t.startswith("@"):
                 ref = run_by_name(spec, t[1:])
-                out.append(str(paths[(ref.name, seed if ref.seeded else None)]))
-            else:
-                out.append(t)
-        return out
+                return str(paths[(ref.name, seed if ref.seeded else None)])
+            return t
+
+        return resolve
 
     def record_of(name: str, seed: int | None) -> Path:
         run = run_by_name(spec, name)
         path = paths[(run.name, seed if run.seeded else None)]
         return base(run) / RECORDS / f"{path.name}.json"
 
-    backend_opts = (
-        []
-        if backend is None
-        else ["--backend", backend] + ([] if address is None else ["--address", address])
-    )
+    resources = {} if backend is None else {"backend": backend, "address": address}
     steps: list[Step] = []
     for run in spec.runs:
         for s in seeds if run.seeded else (None,):
             path = paths[(run.name, s)]
-            identity = [*resolve(run.command, s), "--out", str(path)]
-            if s is not None:
-                identity += ["--seed", str(s)]
-            identity.append("--no-progress")
-            argv = identity + (backend_opts if run.backend else [])
+            seed = {} if s is None else {"seed": s}  # an unseeded run keeps its call's own seed
+            pure = replace(run.call.with_paths(resolver(s)), out=str(path), progress=False, **seed)
+            call = replace(pure, **resources) if run.backend else pure
             done = (path,) if run.output == "file" else (path / run.done_file,)
-            after = tuple(record_of(t[1:], s) for t in run.command if t.startswith("@") and t != CACHE)
+            after = tuple(record_of(t[1:], s) for t in run.call.references() if t != CACHE)
             steps.append(
                 Step(
                     "train",
-                    f"{run.command[0]} {path.name}",
-                    tuple(argv),
-                    tuple(identity),
+                    f"{call.name} {path.name}",
+                    call.argv(),
+                    pure.argv(),
                     path,
                     done,
                     record_of(run.name, s),
@@ -255,15 +255,17 @@ def plan(
                     run.quick_s,
                     run.home or exp.name,
                     after,
+                    call,
                 )
             )
     for ev in spec.evaluations:
         run = run_by_name(spec, ev.run)
         for s in seeds if run.seeded else (None,):
             path = paths[(run.name, s)]
-            split_aware = ev.command[0] in SPLIT_COMMANDS
-            extra = split_opts if split_aware else ()
-            argv = (ev.command[0], str(path), *resolve(ev.command[1:], s), *extra, "--no-progress")
+            split_aware = ev.call.name in SPLIT_COMMANDS
+            on_split = {"split": split} if split_aware and split != "test" else {}
+            call = replace(ev.call.with_paths(resolver(s)), folder=str(path), progress=False, **on_split)
+            argv = call.argv()
             outputs = ev.outputs
             if split_aware and split != "test":
                 # the same file of the other split: runs.eval_file_name puts the split first
@@ -271,11 +273,11 @@ def plan(
                     run_files.eval_file_name(f.removeprefix("eval-").removesuffix(".json"), split=split)
                     for f in outputs
                 )
-            rid = f"{ev.command[0]}-{path.name}-{_digest(argv)}"
+            rid = f"{call.name}-{path.name}-{_digest(argv)}"
             steps.append(
                 Step(
                     "evaluate",
-                    f"{ev.command[0]} {path.name}",
+                    f"{call.name} {path.name}",
                     argv,
                     argv,
                     path,
@@ -286,6 +288,7 @@ def plan(
                     ev.quick_s,
                     exp.name,
                     (record_of(run.name, s),),
+                    call,
                 )
             )
     own = root / exp.name / preset / RECORDS
@@ -293,15 +296,10 @@ def plan(
         for s in seeds:
             out = report_dir / f"seed{s}" / cmp.name if cmp.name else report_dir / f"seed{s}"
             runs = [str(paths[(r, s if run_by_name(spec, r).seeded else None)]) for r in cmp.runs]
-            argv = (
-                "compare",
-                *runs,
-                "--out",
-                str(out),
-                *resolve(cmp.options, s),
-                *split_opts,
-                "--no-progress",
-            )
+            on_split = {} if split == "test" else {"split": split}
+            call = replace(cmp.call.with_paths(resolver(s)), runs=tuple(runs), out=str(out), progress=False,
+                           **on_split)  # fmt: skip
+            argv = call.argv()
             rid = f"compare-{cmp.name or 'report'}-seed{s}-{_digest(argv)}"
             deps = {str(record_of(r, s)) for r in cmp.runs}
             evals = [st.record for st in steps if st.kind == "evaluate" and str(st.path) in runs]
@@ -319,6 +317,7 @@ def plan(
                     cmp.quick_s,
                     exp.name,
                     tuple(sorted(map(Path, deps))) + tuple(evals),
+                    call,
                 )
             )
     return Plan(exp, preset, seeds, spec, tuple(steps), root, report_dir, tuple(paths.items()), split)

@@ -1,11 +1,11 @@
 """What an experiment is, as data: runs, their evaluations, the report (frozen dataclasses).
 
 An experiment's preset (``quick``, ``paper``) is an :class:`ExperimentSpec`; the registry
-(:mod:`smoothpolicy.reproduce.registry`) builds one per preset. Commands are the ``smoothpolicy``
-sub-command arguments (without ``smoothpolicy`` itself, ``--out``, ``--seed`` and ``--no-progress``, which
-the runner adds). A token ``@NAME`` in a command stands for the path of the run ``NAME`` (of the same seed
-when both are seeded), so a command can read another run's output (``--demos @hopper-demos``,
-``--match-samples @kuka3-sar``).
+(:mod:`smoothpolicy.reproduce.registry`) builds one per preset. What a step runs is a call
+(:mod:`smoothpolicy.reproduce.calls`): a sub-command with typed fields, without ``--out``, ``--seed``, the
+evaluated folder and ``--no-progress``, which the planner fills in. A string ``@NAME`` in a call stands for
+the path of the run ``NAME`` (of the same seed when both are seeded), so a step can read another run's
+output (``demos="@hopper-demos.npz"``, ``match_samples="@kuka3-sar"``).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from smoothpolicy import runs as run_files
+from smoothpolicy.reproduce.calls import CompareRuns, Evaluate, PerturbCheck, Training
 
 
 @dataclass(frozen=True)
@@ -23,7 +24,7 @@ class Run:
     Attributes:
         name: folder name (``<name>-seed<S>`` per seed when ``seeded``; a file name such as
             ``hopper-demos.npz`` when ``output == "file"``).
-        command: ``smoothpolicy`` arguments, e.g. ``("train", "veronica", "--task", "kuka3-reach", ...)``.
+        call: what it runs, e.g. ``TrainVeronica(task="kuka3-reach", reg="sar", preset="quick")``.
         label: how tables and captions name it (e.g. ``SAR``).
         seeded: one run per ``--seeds`` entry (``--seed S`` added); else one run with the command's own seed.
         output: ``folder`` (a run folder, ``--out``) or ``file`` (``--out`` is a file).
@@ -36,7 +37,7 @@ class Run:
     """
 
     name: str
-    command: tuple[str, ...]
+    call: Training
     label: str
     seeded: bool = True
     output: Literal["folder", "file"] = "folder"
@@ -49,18 +50,17 @@ class Run:
 
 @dataclass(frozen=True)
 class Evaluation:
-    """A command run on a finished run folder (the folder is its first positional argument).
+    """A command run on a finished run folder (the call's ``folder``, filled in by the planner).
 
     Attributes:
         run: the :class:`Run` name it evaluates (each seed of a seeded run).
-        command: ``smoothpolicy`` arguments before the folder is inserted, e.g. ``("evaluate", "--episodes",
-            "100", ...)``; the folder goes right after the sub-command.
+        call: what it runs, e.g. ``Evaluate(episodes=100, disturbances=("none",), ...)``.
         outputs: files it writes into the run folder (all present = done, with the step's record).
         quick_s: estimated wall time of the ``quick`` preset (seconds).
     """
 
     run: str
-    command: tuple[str, ...]
+    call: Evaluate | PerturbCheck
     outputs: tuple[str, ...]
     quick_s: float = 0.0
 
@@ -72,7 +72,7 @@ class Compare:
     Attributes:
         name: sub-folder of the seed's report folder (``""``: the seed folder itself).
         runs: run names, in column order (all of one task).
-        options: further ``compare`` options (``--episodes``, ``--also``, ``--title``, ...).
+        call: the ``compare`` options (``episodes``, ``also``, ``title``, ...); runs and ``out`` are filled in.
         done_file: the file a finished call has written, relative to its folder (``free/report.md`` where
             ``compare`` writes one report per grasp mode).
         quick_s: estimated wall time (seconds; evaluations are reused, so mostly figures).
@@ -80,7 +80,7 @@ class Compare:
 
     name: str
     runs: tuple[str, ...]
-    options: tuple[str, ...] = ()
+    call: CompareRuns = field(default_factory=CompareRuns)
     done_file: str = "report.md"
     quick_s: float = 10.0
 
