@@ -24,8 +24,8 @@ def fake_children(monkeypatch):
     log = {"events": [], "active": 0, "max_active": 0, "calls": {}}
     lock = threading.Lock()
 
-    def fake(argv, logfile, die_first=()):
-        key = " ".join(a for a in argv if a != "--resume")
+    def fake(call, logfile):
+        key = " ".join(a for a in call.argv() if a != "--resume")
         with lock:
             log["calls"][key] = log["calls"].get(key, 0) + 1
             n = log["calls"][key]

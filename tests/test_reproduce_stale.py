@@ -130,7 +130,8 @@ def test_an_interrupted_run_to_resume_is_checked_too(tmp_path):
 def test_retrain_stale_moves_the_folder_aside_and_trains_again(tmp_path, monkeypatch):
     ran = []
 
-    def fake_child(argv, log):
+    def fake_child(call, log):
+        argv = call.argv()
         ran.append(list(argv))
         step = next(s for s in p.steps if list(s.argv) == [a for a in argv if a != "--resume"])
         for f in step.done_files:

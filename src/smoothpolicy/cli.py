@@ -235,7 +235,7 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from smoothpolicy.reproduce import reproduce_command
 
-    return call(reproduce_command, args, parser=build_parser())
+    return call(reproduce_command, args)
 
 
 # --- `smoothpolicy export`: ONNX / TorchScript files with the certified Lipschitz bound -----------------

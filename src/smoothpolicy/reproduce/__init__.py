@@ -1,15 +1,19 @@
 """``smoothpolicy reproduce``: the papers' tables and figures, one command each (orchestration layer).
 
-Sits under ``cli.py`` above every other layer and never imports the CLI (the CLI hands in its parser to
-check the steps' commands): it never trains or evaluates itself but runs the ``smoothpolicy``
-sub-commands (``train``, ``expert``, ``demos``, ``evaluate``, ``perturb-check``, ``compare``) as child
-processes, then writes a report page from their files (names from :mod:`smoothpolicy.runs`).
+Sits under ``cli.py`` above every other layer and never imports the CLI or parses its command lines: its
+steps are calls, ``smoothpolicy`` sub-commands (``train``, ``expert``, ``demos``, ``evaluate``,
+``perturb-check``, ``compare``) with typed fields, each run in a child process through the same functions
+as the CLI's handlers (:mod:`smoothpolicy.commands`); then it writes a report page from their files (names
+from :mod:`smoothpolicy.runs`). The command line of each step is rendered from its call.
 
+- :mod:`~smoothpolicy.reproduce.calls`: a sub-command call as a frozen dataclass: its command line, its
+  config (training), running it, JSON for the child;
 - :mod:`~smoothpolicy.reproduce.spec`: what an experiment is (frozen dataclasses: runs, evaluations,
   ``compare`` calls, tables, figures);
 - :mod:`~smoothpolicy.reproduce.registry`: the experiments, with the papers' numbers;
-- :mod:`~smoothpolicy.reproduce.runner`: folders, commands, done records, the stale check (a training
-  folder whose ``config.json`` differs from the config its command builds now), resumable execution, dry run;
+- :mod:`~smoothpolicy.reproduce.runner`: folders, steps, done records, the stale check (a training
+  folder whose ``config.json`` differs from the config its call builds now), resumable execution, dry run;
+- :mod:`~smoothpolicy.reproduce.child`: ``python -m smoothpolicy.reproduce.child STEP.json``, one step's process;
 - :mod:`~smoothpolicy.reproduce.summary`: the report page.
 """
 
@@ -17,6 +21,7 @@ from smoothpolicy.reproduce.registry import EXPERIMENTS, PRESETS
 from smoothpolicy.reproduce.runner import (
     Plan,
     Step,
+    build_configs,
     check_commands,
     describe,
     execute,
@@ -32,6 +37,7 @@ __all__ = [
     "PRESETS",
     "Plan",
     "Step",
+    "build_configs",
     "check_commands",
     "describe",
     "execute",

@@ -444,24 +444,49 @@ def check_stale(
     return [s for s, _ in stale]
 
 
-def check_commands(p: Plan, parser: argparse.ArgumentParser) -> Plan:
-    """Parse every step's command with ``parser`` (the caller's: ``smoothpolicy.cli.build_parser()``, so
-    that this package never imports the CLI) and build each training step's config (``args.config``).
+def build_configs(p: Plan) -> Plan:
+    """Build each training step's config from its call (:meth:`smoothpolicy.reproduce.calls.Call.config`: the
+    functions the CLI's parser hands its options to; no command line is parsed).
 
     Returns:
         ``p`` with :attr:`Plan.configs`: the config each training step builds now, as JSON, for the stale
-        check (:func:`stale_changes`). A ``--match-samples`` step builds its config from the run it matches,
-        so only once that run has finished (and its config is built with its output silenced).
+        check (:func:`stale_changes`). A ``match_samples`` step builds its config from the run it matches,
+        so only once that run has finished.
 
     Raises:
-        UsageError: a command does not parse or its configuration is invalid (a registry bug).
+        UsageError: a step's configuration is invalid (a registry bug; tests build every one).
+    """
+    from smoothpolicy.config import field_defaults
+
+    configs: dict[Path, BuiltConfig] = {}
+    for step in p.steps:
+        if step.kind != "train" or step.call is None:
+            continue
+        matched = getattr(step.call, "match_samples", None)
+        if matched and not (Path(matched) / run_files.METRICS).is_file():
+            continue  # built once the matched run has finished
+        cfg = step.call.config(log=lambda line: None)
+        if cfg is not None:
+            configs[step.record] = BuiltConfig(run_files.config_dict(cfg), field_defaults(type(cfg)))
+    return replace(p, configs=configs)
+
+
+def check_commands(p: Plan, parser: argparse.ArgumentParser) -> Plan:
+    """The CLI's cross-check of a plan: ``parser`` (``smoothpolicy.cli.build_parser()``, handed in: this
+    package never imports the CLI) parses every step's command line, and for each training step the config
+    the CLI builds from it equals the one its call builds (:func:`build_configs`), field for field and in
+    type. Running a plan needs none of this; tests call it for every experiment.
+
+    Returns:
+        :func:`build_configs` of ``p``.
+
+    Raises:
+        UsageError: a command line does not parse, or the CLI builds another config from it.
     """
     import contextlib
     import io
 
-    from smoothpolicy.config import field_defaults
-
-    configs: dict[Path, BuiltConfig] = {}
+    built = build_configs(p)
     for step in p.steps:
         argv = list(step.argv) + (["--resume"] if step.resumable else [])
         try:
@@ -470,19 +495,19 @@ def check_commands(p: Plan, parser: argparse.ArgumentParser) -> Plan:
             raise UsageError(
                 f"step {step.name!r}: `{step.command}` does not parse (exit {exc.code})."
             ) from None
-        if not callable(getattr(args, "config", None)):
+        want = built.configs.get(step.record)
+        if want is None or not callable(getattr(args, "config", None)):
             continue
-        if "--match-samples" in argv:
-            matched = Path(argv[argv.index("--match-samples") + 1])
-            if not (matched / run_files.METRICS).is_file():
-                continue  # built once the matched run has finished
-            with contextlib.redirect_stdout(io.StringIO()):
-                cfg = args.config(args)
-        else:
+        with contextlib.redirect_stdout(io.StringIO()):
             cfg = args.config(args)
-        if step.kind == "train":
-            configs[step.record] = BuiltConfig(run_files.config_dict(cfg), field_defaults(type(cfg)))
-    return replace(p, configs=configs)
+        got = run_files.config_dict(cfg)
+        if json.dumps(got, sort_keys=True) != json.dumps(want.config, sort_keys=True):
+            diff = sorted(k for k in {*got, *want.config} if got.get(k) != want.config.get(k))
+            raise UsageError(
+                f"step {step.name!r}: the CLI builds another config from `{step.command}` than its call "
+                f"(fields {diff})."
+            )
+    return built
 
 
 # ------------------------------------------------------------------------------------------ machine
@@ -558,29 +583,37 @@ def list_experiments() -> str:
 
 
 # -------------------------------------------------------------------------------------------- execute
-def _prepare(step: Step) -> list[str]:
-    """The arguments to run now: ``--resume`` for an interrupted resumable run, else an empty start."""
-    argv = list(step.argv)
+def _prepare(step: Step) -> Call:
+    """The call to run now: with ``resume`` for an interrupted resumable run, else an empty start."""
+    assert step.call is not None, "a planned step has its call"
     if step.kind != "train" or not step.path.is_dir():
-        return argv
+        return step.call
     if step.resumable and (step.path / run_files.CHECKPOINT).exists():
-        return [*argv, "--resume"]
+        return replace(step.call, resume=True)
     if any(step.path.iterdir()):  # started but nothing to resume from: the run starts again
         shutil.rmtree(step.path)
-    return argv
+    return step.call
 
 
-def _run_child(argv: Sequence[str], log: Path) -> int:
-    """Run ``python -m smoothpolicy ARGV`` with output to ``log``; on Ctrl-C wait for the child to save."""
+def step_file(log: Path) -> Path:
+    """The call file of the step whose log is ``log`` (beside it: ``<id>.call.json``)."""
+    return log.with_suffix(".call.json")
+
+
+def _run_child(call: Call, log: Path) -> int:
+    """Run ``call`` in a child process (``python -m smoothpolicy.reproduce.child STEP.json``, the call written
+    to :func:`step_file`) with output to ``log``; on Ctrl-C wait for the child to save."""
     env = dict(os.environ)
     env.setdefault("OMP_NUM_THREADS", "1")
     env["PYTHONUNBUFFERED"] = "1"
     log.parent.mkdir(parents=True, exist_ok=True)
+    path = step_file(log)
+    atomic_write_json(path, {"argv": list(call.argv()), "call": call.to_json()})
     with open(log, "ab") as fh:
-        fh.write(f"\n$ smoothpolicy {' '.join(argv)}\n".encode())
+        fh.write(f"\n$ smoothpolicy {' '.join(call.argv())}\n".encode())
         fh.flush()
         child = subprocess.Popen(
-            [sys.executable, "-m", "smoothpolicy", *argv],
+            [sys.executable, "-m", "smoothpolicy.reproduce.child", str(path)],
             stdout=fh,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
@@ -623,7 +656,6 @@ def execute(
     p: Plan,
     *,
     command: str,
-    parser: argparse.ArgumentParser | None = None,
     echo: Callable[[str], None] = lambda s: print(s, flush=True),
     jobs: int = 1,
     retrain_stale: bool = False,
@@ -638,7 +670,6 @@ def execute(
 
     Args:
         command: the ``smoothpolicy reproduce ...`` command line, for the report.
-        parser: the CLI's parser: every step's command is checked with it first (:func:`check_commands`).
         jobs: how many steps may run at once on this machine (>= 1).
         retrain_stale: move stale training folders aside and train them again (:func:`check_stale`);
             without it a stale folder stops the run before any step.
@@ -647,7 +678,7 @@ def execute(
         0, the failing step's exit code, or 130 after Ctrl-C (finished steps keep their records).
 
     Raises:
-        UsageError: a bad ``jobs``, a command that does not parse, or a stale folder (before any step runs).
+        UsageError: a bad ``jobs``, an invalid step config, or a stale folder (before any step runs).
     """
     from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
@@ -655,8 +686,7 @@ def execute(
 
     if jobs < 1:
         raise UsageError(f"--jobs {jobs} must be >= 1 (steps run at once on this machine).")
-    if parser is not None:
-        p = check_commands(p, parser)
+    p = build_configs(p)  # the configs the steps build now (a matched run may have finished since)
     check_stale(p, retrain_stale=retrain_stale, echo=echo)
     info = machine()
     host = platform.node()
@@ -679,11 +709,12 @@ def execute(
         ts = time.perf_counter()
         while attempts < 2:
             attempts += 1
-            argv = _prepare(step)
-            rc = _run_child(argv, step.log)
+            call = _prepare(step)
+            rc = _run_child(call, step.log)
             if not _died(rc) or attempts == 2:
                 break
             echo(f"{tag(i)}: its process died (exit {rc}); running it once more")
+        argv = list(call.argv())
         return rc, time.perf_counter() - ts, argv, attempts, started, "--resume" in argv
 
     pool = ThreadPoolExecutor(max_workers=jobs)
@@ -771,11 +802,10 @@ def reproduce_command(
     list_only: bool = False,
     jobs: int = 1,
     retrain_stale: bool = False,
-    parser: argparse.ArgumentParser | None = None,
     echo: Callable[[str], None] = lambda s: print(s, flush=True),
 ) -> int:
     """``smoothpolicy reproduce``: ``--list``, ``--dry-run`` or run an experiment (see :func:`execute`).
-    ``parser`` is the CLI's (every step's command is checked with it; this package never imports the CLI).
+    Each training step's config is built from its call (:func:`build_configs`) for the stale check.
 
     Raises:
         UsageError: an unknown experiment, preset, seed list, backend, split, a bad ``jobs``, an output
@@ -795,8 +825,7 @@ def reproduce_command(
         raise UsageError(f"--jobs {jobs} must be >= 1 (steps run at once on this machine).")
     pl = plan(experiment, preset, seeds=parse_seeds(seeds), runs_root=runs, reports_root=reports,
               backend=backend, address=address, split=split)  # fmt: skip
-    if parser is not None:
-        pl = check_commands(pl, parser)
+    pl = build_configs(pl)
     if dry_run:
         echo(describe(pl))
         return 0
@@ -821,6 +850,7 @@ __all__ = [
     "BuiltConfig",
     "Plan",
     "Step",
+    "build_configs",
     "check_commands",
     "check_preset",
     "check_stale",
@@ -836,4 +866,5 @@ __all__ = [
     "stale_changes",
     "stale_folder",
     "stale_steps",
+    "step_file",
 ]
