@@ -12,8 +12,9 @@ import pytest
 from smoothpolicy import cli
 from smoothpolicy.reporting import sci
 from smoothpolicy.reproduce import EXPERIMENTS, check_commands, describe, is_done, plan
+from smoothpolicy.reproduce.calls import call_from_json
 from smoothpolicy.reproduce.registry import DISTURBANCES, robustness_eval
-from smoothpolicy.reproduce.runner import stale_changes
+from smoothpolicy.reproduce.runner import stale_changes, step_file
 from smoothpolicy.runio import UsageError
 
 PRESETS = [(name, p) for name, exp in EXPERIMENTS.items() for p in exp.preset_names]
@@ -171,6 +172,11 @@ def test_tiny_cartpole_end_to_end_then_rerun_skips(tmp_path, capsys):
 
     p = plan("veronica-cartpole", "tiny", runs_root=runs, reports_root=reports)
     assert all(is_done(s) for s in p.steps)
+    assert [s.kind for s in p.steps] == ["train", "evaluate", "report"]
+    for s in p.steps:  # each ran as its call in the child process: the call file beside its log, as recorded
+        sent = json.loads(step_file(s.log).read_text())
+        assert call_from_json(sent["call"]) == s.call
+        assert sent["argv"] == list(s.argv) == json.loads(s.record.read_text())["argv"]
     # the config.json the real training wrote is the config its command builds: not stale
     checked = check_commands(p, cli.build_parser())
     assert checked.configs and not any(stale_changes(checked, s) for s in p.steps)
@@ -193,6 +199,7 @@ def test_tiny_cartpole_end_to_end_then_rerun_skips(tmp_path, capsys):
     assert "train cartpole-sar-seed0: running (resuming)" in out
     assert "evaluate cartpole-sar-seed0: running" in out and "compare seed0: running" in out
     assert "--resume" in sar.log.read_text()
+    assert call_from_json(json.loads(step_file(sar.log).read_text())["call"]).resume  # the child resumed it
 
 
 def _write(path: Path, obj) -> None:

@@ -143,3 +143,69 @@ def test_reproduce_plans_and_builds_configs_without_importing_the_cli():
         "assert 'smoothpolicy.cli' not in sys.modules, 'reproduce imported the CLI'"
     )
     subprocess.run([sys.executable, "-c", code], timeout=300, check=True)
+
+
+ENV = "InvertedPendulum-v5"
+TINY_TRPO = (("batch_size", "500"), ("policy_hidden", "16"), ("value_hidden", "16"), ("eval_every", "1"),
+             ("eval_episodes", "1"), ("num_envs", "2"), ("value_epochs", "1"))  # fmt: skip
+TINY_GAIL = (("trpo.num_envs", "2"), ("trpo.policy_hidden", "16,16"), ("trpo.value_hidden", "16"),
+             ("trpo.eval_episodes", "1"), ("trpo.value_epochs", "1"), ("trpo.eval_every", "1"),
+             ("final_eval_episodes", "1"), ("j_trajectories", "1"), ("disc_updates", "2"))  # fmt: skip
+
+
+def _chain(root):
+    """expert → demos → perturb-check → train gail, tiny, into ``root`` (the Table 1 chain of SPaCIL)."""
+    from smoothpolicy.reproduce.calls import Demos, Expert, TrainImitation
+
+    expert, demos = str(root / "expert"), str(root / "demos.npz")
+    return (
+        Expert(env=ENV, steps=1000, fields=TINY_TRPO, out=expert, progress=False),
+        Demos(expert=expert, episodes=2, out=demos, progress=False),
+        PerturbCheck(folder=expert, noise=("0", "0.01"), episodes=2, j_trajectories=2, progress=False),
+        TrainImitation(
+            algorithm="gail",
+            env=ENV,
+            demos=demos,
+            iterations=1,
+            batch_size=400,
+            fields=TINY_GAIL,
+            out=str(root / "gail"),
+            seed=3,
+            progress=False,
+        ),
+    )
+
+
+def test_a_tiny_chain_through_the_child_gives_the_clis_files(tmp_path, monkeypatch, capsys):
+    """Each kind of SPaCIL step (expert, demos, perturb-check, train gail) run by the child equals the same
+    command line run by the CLI: the same policies, demonstrations and evaluations."""
+    import numpy as np
+    import torch
+
+    monkeypatch.chdir(tmp_path)
+    for call in _chain(tmp_path / "child"):
+        (tmp_path / "child").mkdir(exist_ok=True)
+        res = _child(tmp_path / "child", call)
+        assert res.returncode == 0, res.stderr[-2000:]
+    for call in _chain(tmp_path / "cli"):
+        assert cli.main(list(call.argv())) == 0
+    capsys.readouterr()
+
+    def policy(root, run):
+        return torch.load(root / run / run_files.POLICY, weights_only=True)
+
+    for run in ("expert", "gail"):
+        a, b = policy(tmp_path / "child", run), policy(tmp_path / "cli", run)
+        sa, sb = a["state_dict"] if "state_dict" in a else a, b["state_dict"] if "state_dict" in b else b
+        assert sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
+    da, db = np.load(tmp_path / "child" / "demos.npz"), np.load(tmp_path / "cli" / "demos.npz")
+    arrays = [f for f in da.files if f != "__meta__"]  # the metadata names the expert's folder
+    assert sorted(da.files) == sorted(db.files) and all(np.array_equal(da[f], db[f]) for f in arrays)
+    for run, name in (("expert", "perturb"), ("gail", "final")):
+        fa, fb = (
+            json.loads((tmp_path / r / run / run_files.eval_file_name(name)).read_text())
+            for r in ("child", "cli")
+        )
+        assert {k: v for k, v in fa.items() if k != "wall_s"} == {
+            k: v for k, v in fb.items() if k != "wall_s"
+        }

@@ -10,9 +10,10 @@ One frozen dataclass per sub-command. A call
   what ``python -m smoothpolicy.reproduce.child STEP.json`` does in the step's own child process;
 * travels to that child as JSON (:meth:`Call.to_json`, :func:`call_from_json`).
 
-Config fields a step sets beyond the sub-command's own options are ``fields``: ``(field, value)`` pairs of
-top-level config fields in command-line order, each value as the command line writes it and parsed by the
-field's type hint (:func:`smoothpolicy.config.apply_overrides`), as the CLI parses it. A string may be
+Config fields a step sets beyond the sub-command's own options are ``fields``: ``(field, value)`` pairs in
+command-line order (``--field-name value``; a nested field ``a.b`` as ``--set a.b=value``), each value as the
+command line writes it and parsed by the field's type hint (:func:`smoothpolicy.config.apply_overrides`), as
+the CLI parses it. A string may be
 ``@NAME`` (the path of run ``NAME``) or ``@cache`` (the shared TO-baseline cache), which the planner
 resolves (:meth:`Call.with_paths`). Nothing here parses a command line or imports the CLI.
 """
@@ -37,7 +38,12 @@ def _flag(name: str, on: bool) -> list[str]:
 
 
 def _fields(fields: Fields) -> list[str]:
-    return [a for name, value in fields for a in _opt(name, value)]
+    """``--name value`` per field; a nested one (``trpo.batch_size``) as ``--set trpo.batch_size=value``."""
+    return [
+        a
+        for name, value in fields
+        for a in (["--set", f"{name}={value}"] if "." in name else _opt(name, value))
+    ]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -238,7 +244,9 @@ class TrainImitation(Training):
         env: Gymnasium id.
         demos: the demonstration file.
         preset: ``quick`` or ``paper``.
-        fields: further top-level ``GAILConfig`` fields.
+        iterations: ``trpo.iterations`` (``None``: the preset's).
+        batch_size: ``trpo.batch_size`` (``None``: the preset's).
+        fields: further ``GAILConfig`` fields (``trpo.x`` for the generator's).
         resume: continue from the folder's checkpoint.
     """
 
@@ -246,17 +254,21 @@ class TrainImitation(Training):
     env: str
     demos: str
     preset: str = "quick"
+    iterations: int | None = None
+    batch_size: int | None = None
     fields: Fields = ()
     resume: bool = False
 
     def argv(self) -> tuple[str, ...]:
         head = ["train", self.algorithm, "--env", self.env, "--demos", self.demos, "--preset", self.preset]
+        head += [*_opt("iterations", self.iterations), *_opt("batch_size", self.batch_size)]
         return (*head, *_fields(self.fields), *self._tail(), *_flag("resume", self.resume))
 
     def config(self, log: Callable[[str], None] = print) -> Any:
         from smoothpolicy.commands.train import imitation_config_of
 
-        sets = {"demos": self.demos, **dict(self.fields)}
+        aliases = (("trpo.iterations", self.iterations), ("trpo.batch_size", self.batch_size))
+        sets = {k: str(v) for k, v in aliases if v is not None} | {"demos": self.demos, **dict(self.fields)}
         return imitation_config_of(self.algorithm, self.env, self.preset, self.seed or 0, sets)
 
     def run(self) -> int:
