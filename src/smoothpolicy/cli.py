@@ -15,7 +15,7 @@ import sys
 from collections.abc import Sequence
 
 from smoothpolicy import __version__
-from smoothpolicy.commands import Formatter, add_no_progress, add_parser, call
+from smoothpolicy.commands import Formatter, add_no_progress, add_parser, answer, call
 from smoothpolicy.commands.train import (  # noqa: F401  (re-exported: the config builders of the train commands)
     add_demos,
     add_expert,
@@ -26,7 +26,6 @@ from smoothpolicy.commands.train import (  # noqa: F401  (re-exported: the confi
     sb3_config,
     veronica_config,
 )
-from smoothpolicy.runio import UsageError
 
 DESCRIPTION = """\
 smoothpolicy learns smooth, robust neural control policies.
@@ -285,14 +284,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    try:
-        return int(args.func(args) or 0)
-    except UsageError as exc:
-        print(f"smoothpolicy {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"smoothpolicy {args.command}: interrupted.", file=sys.stderr)
-        return 130
+    return answer(args.command, lambda: args.func(args))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -10,6 +10,7 @@ happen inside the handlers so that ``smoothpolicy --help`` is instant.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 
 
 class Formatter(argparse.RawDescriptionHelpFormatter):
@@ -45,9 +46,27 @@ def call(fn, args: argparse.Namespace, **extra):
     return fn(**{**kw, **extra})
 
 
+def answer(command: str, work: Callable[[], int | None]) -> int:
+    """Run ``work`` as the sub-command ``command`` and return its exit code: its own (``None`` = 0); 2 with
+    one sentence ``smoothpolicy COMMAND: error: ...`` on stderr for bad input (:class:`UsageError`); 130 on
+    Ctrl-C. The one rule of ``smoothpolicy`` and of a ``reproduce`` step's child process."""
+    import sys
+
+    from smoothpolicy.runio import UsageError
+
+    try:
+        return int(work() or 0)
+    except UsageError as exc:
+        print(f"smoothpolicy {command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"smoothpolicy {command}: interrupted.", file=sys.stderr)
+        return 130
+
+
 def log(line: str) -> None:
     """Print a progress line at once (the layers' ``log=`` callback)."""
     print(line, flush=True)
 
 
-__all__ = ["Formatter", "add_no_progress", "add_parser", "call", "log"]
+__all__ = ["Formatter", "add_no_progress", "add_parser", "answer", "call", "log"]

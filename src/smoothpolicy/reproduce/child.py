@@ -14,8 +14,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from smoothpolicy.commands import answer
 from smoothpolicy.reproduce.calls import call_from_json
-from smoothpolicy.runio import UsageError
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -24,14 +24,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("usage: python -m smoothpolicy.reproduce.child STEP.json", file=sys.stderr)
         return 2
     call = call_from_json(json.loads(Path(args[0]).read_text())["call"])
-    try:
-        return int(call.run() or 0)
-    except UsageError as exc:
-        print(f"smoothpolicy {call.name}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"smoothpolicy {call.name}: interrupted.", file=sys.stderr)
-        return 130
+    return answer(call.name, call.run)  # the CLI's exit codes and one-sentence errors
 
 
 if __name__ == "__main__":  # pragma: no cover
