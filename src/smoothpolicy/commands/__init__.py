@@ -1,10 +1,15 @@
 """What every ``smoothpolicy`` sub-command's parser shares: the help formatter, the sub-parser maker, the
-``--no-progress`` flag, calling a layer's function with the parsed options, and the progress-line printer.
+``--no-progress`` flag, calling a layer's function with the parsed options, the exit-code rule
+(:func:`answer`) and the progress-line printer.
 
 The CLI is :mod:`smoothpolicy.cli` (the top: sub-commands in ``--help`` order, ``main``) plus the modules of
 this package, one per family of sub-commands (:mod:`~smoothpolicy.commands.train`: every ``train
-<algorithm>``, ``expert``, ``demos``). Nothing here imports :mod:`smoothpolicy.cli`; the heavy imports
-happen inside the handlers so that ``smoothpolicy --help`` is instant.
+<algorithm>``, ``expert``, ``demos``; :mod:`~smoothpolicy.commands.evaluate`: ``evaluate``, ``compare``,
+``perturb-check``). Those modules hold each sub-command as functions of plain values (``<name>_config_of``,
+``run_<name>``) that the CLI's handlers call and so do ``reproduce``'s steps
+(:mod:`smoothpolicy.reproduce.calls`), so this package sits below both: nothing here imports
+:mod:`smoothpolicy.cli` or :mod:`smoothpolicy.reproduce`; the heavy imports happen inside the functions so
+that ``smoothpolicy --help`` is instant.
 """
 
 from __future__ import annotations
