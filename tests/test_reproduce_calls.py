@@ -103,6 +103,22 @@ def test_calls_render_typed_fields_and_resolve_references():
     assert cmp.argv() == ("compare", "a", "b", "--out", "rep", "--also", "sensor:0.05", "--title", "T")
 
 
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: TrainVeronica(task=3, reg="sar"),  # a task is a name
+        lambda: TrainVeronica(algorithm="ppo", task="kuka3-reach", reg="sar"),  # not a Literal choice
+        lambda: Evaluate(episodes=True),  # a bool is no episode count
+        lambda: Evaluate(disturbances="none"),  # a tuple of labels, not one string
+        lambda: PerturbCheck(noise=(0.1,)),  # as the command line writes it
+        lambda: TrainVeronica(task="kuka3-reach", reg="sar", fields=(("eps", 0.01),)),
+    ],
+)
+def test_a_call_checks_its_field_types_when_made(make):
+    with pytest.raises(TypeError, match=r"must be"):
+        make()
+
+
 def _child(where, call) -> subprocess.CompletedProcess:
     path = where / "step.call.json"
     path.write_text(json.dumps({"argv": list(call.argv()), "call": call.to_json()}))

@@ -13,14 +13,17 @@ One frozen dataclass per sub-command. A call
 Config fields a step sets beyond the sub-command's own options are ``fields``: ``(field, value)`` pairs in
 command-line order (``--field-name value``; a nested field ``a.b`` as ``--set a.b=value``), each value as the
 command line writes it and parsed by the field's type hint (:func:`smoothpolicy.config.apply_overrides`), as
-the CLI parses it. A string may be
-``@NAME`` (the path of run ``NAME``) or ``@cache`` (the shared TO-baseline cache), which the planner
-resolves (:meth:`Call.with_paths`). Nothing here parses a command line or imports the CLI.
+the CLI parses it. A string may be ``@NAME`` (the path of run ``NAME``) or ``@cache`` (the shared TO-baseline
+cache), which the planner resolves (:meth:`Call.with_paths`). A call checks its fields' types when it is
+made (a ``TypeError`` names a registry bug). Nothing here parses a command line or imports the CLI.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import types
+import typing
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
@@ -46,6 +49,34 @@ def _fields(fields: Fields) -> list[str]:
     ]
 
 
+def _is(value: Any, hint: Any) -> bool:
+    """``value`` is of type ``hint`` (``str``, ``int``, ``float``, ``bool``, ``Literal``, ``X | None``,
+    ``tuple[X, ...]``, ``tuple[X, Y]``); an ``int`` field takes no ``bool``, a ``float`` field takes an ``int``."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        return any(_is(value, a) for a in args)
+    if origin is Literal:
+        return value in args
+    if origin is tuple:
+        if not isinstance(value, tuple):
+            return False
+        if len(args) == 2 and args[1] is Ellipsis:
+            return all(_is(v, args[0]) for v in value)
+        return len(value) == len(args) and all(_is(v, a) for v, a in zip(value, args, strict=True))
+    if hint is type(None):
+        return value is None
+    if hint is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, hint)
+
+
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    return {f.name: typing.get_type_hints(cls)[f.name] for f in dataclasses.fields(cls)}
+
+
 @dataclass(frozen=True, kw_only=True)
 class Call:
     """A sub-command call.
@@ -56,6 +87,11 @@ class Call:
 
     kind: ClassVar[Literal["train", "evaluate", "report"]]
     progress: bool = True
+
+    def __post_init__(self) -> None:
+        for name, hint in _hints(type(self)).items():
+            if not _is(getattr(self, name), hint):
+                raise TypeError(f"{type(self).__name__}.{name} must be {hint}, got {getattr(self, name)!r}.")
 
     def argv(self) -> tuple[str, ...]:
         """The ``smoothpolicy`` arguments of this call."""
@@ -107,8 +143,10 @@ class Call:
         return tuple(seen)
 
     def to_json(self) -> dict[str, Any]:
-        """``{"call": class name, "fields": {...}}`` (tuples as lists)."""
-        return {"call": type(self).__name__, "fields": dataclasses.asdict(self)}
+        """``{"call": class name, "fields": {...}}``, JSON-ready (tuples as lists)."""
+        import json
+
+        return {"call": type(self).__name__, "fields": json.loads(json.dumps(dataclasses.asdict(self)))}
 
 
 @dataclass(frozen=True, kw_only=True)
