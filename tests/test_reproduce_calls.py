@@ -111,7 +111,7 @@ def test_calls_render_typed_fields_and_resolve_references():
         lambda: Evaluate(episodes=True),  # a bool is no episode count
         lambda: Evaluate(disturbances="none"),  # a tuple of labels, not one string
         lambda: PerturbCheck(noise=(0.1,)),  # as the command line writes it
-        lambda: TrainVeronica(task="kuka3-reach", reg="sar", fields=(("eps", 0.01),)),
+        lambda: TrainVeronica(task="kuka3-reach", reg="sar", fields=(("eps", [0.01]),)),  # no list
     ],
 )
 def test_a_call_checks_its_field_types_when_made(make):

@@ -11,9 +11,10 @@ One frozen dataclass per sub-command. A call
 * travels to that child as JSON (:meth:`Call.to_json`, :func:`call_from_json`).
 
 Config fields a step sets beyond the sub-command's own options are ``fields``: ``(field, value)`` pairs in
-command-line order (``--field-name value``; a nested field ``a.b`` as ``--set a.b=value``), each value as the
-command line writes it and parsed by the field's type hint (:func:`smoothpolicy.config.apply_overrides`), as
-the CLI parses it. A string may be ``@NAME`` (the path of run ``NAME``) or ``@cache`` (the shared TO-baseline
+command-line order (``--field-name value``; a nested field ``a.b`` as ``--set a.b=value``), each value a
+``str``, ``bool``, ``int``, ``float`` or tuple of ints, written as :func:`text` and parsed from that text by
+the field's type hint (:func:`smoothpolicy.config.apply_overrides`) exactly as the CLI parses it, so the
+call and the CLI build the same config (``1`` for a float field is written ``1`` and read as ``1.0``). A string may be ``@NAME`` (the path of run ``NAME``) or ``@cache`` (the shared TO-baseline
 cache), which the planner resolves (:meth:`Call.with_paths`). A call checks its fields' types when it is
 made (a ``TypeError`` names a registry bug). Nothing here parses a command line or imports the CLI.
 """
@@ -28,7 +29,17 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
-Fields = tuple[tuple[str, str], ...]
+Value = str | bool | int | float | tuple[int, ...]
+Fields = tuple[tuple[str, Value], ...]  # (config field, value) in command-line order
+
+
+def text(value: Value) -> str:
+    """``value`` as the command line writes it: ``true``/``false``, ``64,64`` for a tuple, else ``str``."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, tuple):
+        return ",".join(map(str, value))
+    return str(value)
 
 
 def _opt(name: str, value: Any) -> list[str]:
@@ -45,7 +56,7 @@ def _fields(fields: Fields) -> list[str]:
     return [
         a
         for name, value in fields
-        for a in (["--set", f"{name}={value}"] if "." in name else _opt(name, value))
+        for a in (["--set", f"{name}={text(value)}"] if "." in name else _opt(name, text(value)))
     ]
 
 
@@ -166,7 +177,8 @@ class Training(Call):
         return ["--out", self.out, *_opt("seed", self.seed), *super()._tail()]
 
     def _fields_and_seed(self, fields: Fields) -> dict[str, str]:
-        return {**dict(fields), **({} if self.seed is None else {"seed": str(self.seed)})}
+        """``fields`` and the seed as the command line writes them (parsed by type as the CLI parses them)."""
+        return {**{k: text(v) for k, v in fields}, **({} if self.seed is None else {"seed": str(self.seed)})}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -306,7 +318,10 @@ class TrainImitation(Training):
         from smoothpolicy.commands.train import imitation_config_of
 
         aliases = (("trpo.iterations", self.iterations), ("trpo.batch_size", self.batch_size))
-        sets = {k: str(v) for k, v in aliases if v is not None} | {"demos": self.demos, **dict(self.fields)}
+        sets = {k: str(v) for k, v in aliases if v is not None} | {
+            "demos": self.demos,
+            **{k: text(v) for k, v in self.fields},
+        }
         return imitation_config_of(self.algorithm, self.env, self.preset, self.seed or 0, sets)
 
     def run(self) -> int:
@@ -555,4 +570,5 @@ __all__ = [
     "TrainVeronica",
     "Training",
     "call_from_json",
+    "text",
 ]

@@ -306,7 +306,7 @@ def _veronica_eps(preset: str) -> ExperimentSpec:
             preset,
             name=f"kuka3-sar-eps{e}",
             label=f"ε = {e}",
-            fields=(("eps", e),),
+            fields=(("eps", float(e)),),
             quick_s=300,
         )
         for e in ("0.01", "0.025", "0.05")
@@ -363,11 +363,11 @@ def _veronica_cartpole(preset: str) -> ExperimentSpec:
     episodes = EPISODES
     if preset == "tiny":  # test-only: seconds, not a result
         fields = (
-            ("num_trajectories", "4"),
-            ("epochs", "2"),
-            ("admm_iterations", "1"),
-            ("eval_episodes", "2"),
-            ("workers", "0"),
+            ("num_trajectories", 4),
+            ("epochs", 2),
+            ("admm_iterations", 1),
+            ("eval_episodes", 2),
+            ("workers", 0),
         )
         episodes = 3
     train_preset = "quick" if preset == "tiny" else preset
@@ -600,18 +600,18 @@ ZOO_KUKA3: tuple[
     ("CAPS spatial", "caps-spatial", ()),
     ("CAPS temporal", "caps-temporal", ()),
     ("LCP", "lcp", ()),
-    ("spectral norm", "none", (("spectral_norm", "true"),)),
+    ("spectral norm", "none", (("spectral_norm", True),)),
     ("AR (SR²L)", "ar", ()),
     ("SAR", "sar", ()),
 )
 ZOO_SB3: tuple[tuple[str, str, Fields], ...] = (  # (label, name, SB3Config fields) of `train sb3-ppo|sb3-sac`
     ("none", "none", ()),
-    ("CAPS", "caps", (("reg", "caps-spatial"), ("coef", "0.5"), ("temporal_coef", "0.5"))),
-    ("LCP", "lcp", (("reg", "lcp"), ("coef", "0.1"))),
-    ("AR (SR²L)", "ar", (("reg", "ar"), ("coef", "1"), ("eps", "0.05"))),
-    ("SAR", "sar", (("reg", "sar"), ("coef", "1"), ("eps", "0.05"))),
+    ("CAPS", "caps", (("reg", "caps-spatial"), ("coef", 0.5), ("temporal_coef", 0.5))),
+    ("LCP", "lcp", (("reg", "lcp"), ("coef", 0.1))),
+    ("AR (SR²L)", "ar", (("reg", "ar"), ("coef", 1), ("eps", 0.05))),  # coef 1: written `--coef 1`
+    ("SAR", "sar", (("reg", "sar"), ("coef", 1), ("eps", 0.05))),
 )
-ZOO_SB3_STEPS = {"quick": {"ppo": "100000", "sac": "15000"}, "paper": {"ppo": "500000", "sac": "50000"}}
+ZOO_SB3_STEPS = {"quick": {"ppo": 100_000, "sac": 15_000}, "paper": {"ppo": 500_000, "sac": 50_000}}
 
 
 def _smoothness_zoo(preset: str) -> ExperimentSpec:
@@ -628,7 +628,7 @@ def _smoothness_zoo(preset: str) -> ExperimentSpec:
     for algo in ("ppo", "sac"):
         steps = ZOO_SB3_STEPS[preset][algo]
         for label, short, options in ZOO_SB3:
-            fields = (("env", "Pendulum-v1"), ("steps", steps), ("eval_episodes", "20"), *options)
+            fields = (("env", "Pendulum-v1"), ("steps", steps), ("eval_episodes", 20), *options)
             sb3.append(Run(
                 name=f"pendulum-{algo}-{short}",
                 call=TrainSB3(algorithm=f"sb3-{algo}", fields=fields),
