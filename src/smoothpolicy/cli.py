@@ -5,7 +5,9 @@ one call into the layer that owns it (``algorithms``, ``reporting.compare``, ``r
 which checks its inputs and outputs before any work. The heavy imports happen inside the handlers so that
 ``smoothpolicy --help`` is instant. Bad input raises :class:`smoothpolicy.runio.UsageError`, printed as one
 sentence with exit code 2. The training sub-commands (``train <algorithm>``, ``expert``, ``demos``) live in
-:mod:`smoothpolicy.commands.train`, the parser helpers all sub-commands share in :mod:`smoothpolicy.commands`.
+:mod:`smoothpolicy.commands.train`, the bodies of ``evaluate``, ``compare`` and ``perturb-check`` in
+:mod:`smoothpolicy.commands.evaluate` (functions of plain values that ``reproduce``'s steps call too), the
+parser helpers all sub-commands share and the exit-code rule in :mod:`smoothpolicy.commands`.
 """
 
 from __future__ import annotations
