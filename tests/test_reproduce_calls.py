@@ -40,10 +40,11 @@ def _finished_veronica_run(path, task="kuka3-reach", num_trajectories=500, itera
     )
 
 
+@pytest.mark.parametrize("backend", [None, "ray"])
 @pytest.mark.parametrize("name,preset", CASES)
-def test_the_cli_builds_the_calls_config_from_its_command_line(name, preset, tmp_path):
-    p = plan(name, preset, runs_root=tmp_path / "runs", reports_root=tmp_path / "rep", backend="ray",
-             address="auto")  # fmt: skip
+def test_the_cli_builds_the_calls_config_from_its_command_line(name, preset, backend, tmp_path):
+    p = plan(name, preset, seeds=(0, 1), runs_root=tmp_path / "runs", reports_root=tmp_path / "rep",
+             backend=backend, address="auto" if backend else None)  # fmt: skip
     trains = [s for s in p.steps if s.kind == "train"]
     for s in trains:
         if isinstance(s.call, TrainPPO) and s.call.match_samples:
