@@ -136,13 +136,15 @@ def test_cli_expert_demos_perturb_check(tmp_path, capsys, monkeypatch):
     argv = ["perturb-check", str(out), "--noise", "0.01", "--episodes", "2", "--j-trajectories", "2"]
     assert main([*argv, "--split", "val", "--no-progress"]) == 0
     assert "val split" in capsys.readouterr().out
-    val = json.loads((out / "eval-perturb.json").read_text())
+    val = json.loads((out / "eval-val-perturb.json").read_text())
+    assert json.loads((out / "eval-perturb.json").read_text()) == record  # the test split's file kept
     assert val["split"] == "val" and val["rows"][0]["reset_seeds"] == [3_000_000, 3_000_001]
     assert val["rows"][0]["j_reset_seeds"] == [3_500_000, 3_500_001]
     assert val["rows"][0]["J"] != rows[0]["J"]  # other resets, other states
     assert main([*argv, "--split", "train", "--no-progress"]) == 2
     assert "--split 'train' is not an evaluation split; accepted: val, test." in capsys.readouterr().err
-    assert json.loads((out / "eval-perturb.json").read_text()) == val  # nothing overwritten
+    assert json.loads((out / "eval-val-perturb.json").read_text()) == val  # nothing overwritten
+    assert json.loads((out / "eval-perturb.json").read_text()) == record
     # the Minari export (optional extra `minari`, installed by the test extra): the dataset holds the
     # recorded observations and actions; without the package the option exits 2
     from smoothpolicy.algorithms.experts import minari_available
@@ -222,3 +224,11 @@ def test_cli_errors_are_one_sentence_exit_2(tmp_path, capsys, argv, message):
     err = capsys.readouterr().err
     assert rc == 2
     assert message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_perturb_check_of_a_missing_run_folder_exits_2_and_creates_nothing(tmp_path, capsys):
+    missing = tmp_path / "no-such-run"
+    assert main(["perturb-check", str(missing), "--noise", "0.01", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(missing) in err and "does not exist" in err
+    assert not missing.exists()

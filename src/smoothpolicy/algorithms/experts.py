@@ -209,6 +209,9 @@ def perturb_check_command(run: str | Path, noise: str, *, episodes: int = 20, j_
     check_split(split)
     if seed < 0:
         raise UsageError(f"--seed {seed} must be an integer >= 0.")
+    if not Path(run).is_dir():  # checked before anything is written: a typo must not leave an empty folder
+        raise UsageError(f"run folder {str(run)!r} does not exist; give the folder of an `expert` or "
+                         "`train gail|spacil` run.")  # fmt: skip
     ensure_writable_dir(run, "run folder")
     rows = perturb_check(run, levels, episodes=episodes, j_trajectories=j_trajectories, seed=seed,
                          split=split, progress=progress)  # fmt: skip

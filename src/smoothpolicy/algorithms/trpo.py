@@ -76,8 +76,8 @@ class TRPOConfig:
             ``"while_sampling"`` folds each step's observations in before the policy acts on them and
             updates on the observations normalized as the policy saw them (sb3's ``VecNormalize``).
         init: network initialization: ``"paper"`` (B.1.1: U(±1/√fan_in), last layer ×0.1 with zero
-            bias), ``"uniform"`` (U(±1/√fan_in) everywhere: PyTorch's default ``nn.Linear``, i.e.
-            sb3-contrib with ``ortho_init=False``), ``"orthogonal"`` (SB3's default ``ortho_init``:
+            bias), ``"uniform"`` (U(±1/√fan_in) everywhere: PyTorch's ``nn.Linear`` initialization, i.e.
+            sb3-contrib with ``ortho_init=False``), ``"orthogonal"`` (SB3's ``ortho_init=True``:
             orthogonal weights with gain √2 in hidden layers, 0.01 on the policy output, 1 on the value
             output, zero biases).
         kl_over_actions: how the KL of the bound (and of the Fisher) treats the action dimensions:
@@ -91,7 +91,7 @@ class TRPOConfig:
         value_lr: Adam learning rate of the value network (paper: 1e-3).
         value_epochs: passes over the batch per iteration for the value network.
         value_minibatch: minibatch size of the value network's Adam steps.
-        value_adam_eps: Adam's ε of the value network (PyTorch's default 1e-8; SB3's policies use 1e-5).
+        value_adam_eps: Adam's ε of the value network (1e-8 is PyTorch's own; SB3's policies use 1e-5).
         eval_every: evaluate the mean action on a separate environment every this many iterations.
         eval_episodes: episodes per evaluation (the best evaluated policy is kept as ``policy.pt``).
     """
