@@ -4,7 +4,8 @@
 runner beside the step's log. The call runs through the same functions as the CLI's handler of its
 sub-command, so the step does what its command line (``"argv"`` in the file, shown in the report) does;
 the exit code is the command's: 0, 1 (an error), 2 (bad input, one sentence on stderr), 130 (Ctrl-C,
-after the step saved what it had).
+after the step saved what it had). Started by a Ray task, it dies with the task's worker
+(:func:`smoothpolicy.reproduce.process.die_with_parent`).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from pathlib import Path
 
 from smoothpolicy.commands import answer
 from smoothpolicy.reproduce.calls import call_from_json
+from smoothpolicy.reproduce.process import die_with_parent
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -23,6 +25,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if len(args) != 1:
         print("usage: python -m smoothpolicy.reproduce.child STEP.json", file=sys.stderr)
         return 2
+    die_with_parent()  # a step of a Ray task: never outlive its worker (a retry may start)
     call = call_from_json(json.loads(Path(args[0]).read_text())["call"])
     return answer(call.name, call.run)  # the CLI's exit codes and one-sentence errors
 

@@ -30,23 +30,27 @@ import argparse
 import datetime as _dt
 import hashlib
 import json
-import os
 import platform
-import shutil
-import subprocess
-import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import Future
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
-from smoothpolicy import __version__
 from smoothpolicy import runs as run_files
 from smoothpolicy.reproduce.calls import Call
+from smoothpolicy.reproduce.process import Outcome, machine, step_file
+from smoothpolicy.reproduce.process import died as _died
+from smoothpolicy.reproduce.process import prepare as _prepare
+from smoothpolicy.reproduce.process import run_child as _run_child
+from smoothpolicy.reproduce.process import tail as _tail
 from smoothpolicy.reproduce.registry import CACHE, EXPERIMENTS, PRESETS
 from smoothpolicy.reproduce.spec import Experiment, ExperimentSpec, Run, format_seconds, run_by_name
 from smoothpolicy.runio import UsageError, atomic_write_json
+
+if TYPE_CHECKING:
+    from smoothpolicy.reproduce.cluster import RayExecutor
 
 RECORDS = ".steps"
 # Evaluation sub-commands that take --split: on a split other than test they get it and write that split's file.
@@ -89,6 +93,7 @@ class Step:
         after: records of the steps whose outputs it reads; it is done only if its record is newer
             (a retrained run makes its evaluations and reports run again).
         call: what it runs (:mod:`smoothpolicy.reproduce.calls`), paths filled in.
+        cpus: the CPUs it asks for as a Ray task (``--backend ray --address``): 1 unless its spec says more.
     """
 
     kind: Literal["train", "evaluate", "report"]
@@ -104,6 +109,7 @@ class Step:
     home: str
     after: tuple[Path, ...] = ()
     call: Call | None = None
+    cpus: int = 1
 
     @property
     def command(self) -> str:
@@ -256,6 +262,7 @@ def plan(
                     run.home or exp.name,
                     after,
                     call,
+                    run.cpus,
                 )
             )
     for ev in spec.evaluations:
@@ -289,6 +296,7 @@ def plan(
                     exp.name,
                     (record_of(run.name, s),),
                     call,
+                    ev.cpus,
                 )
             )
     own = root / exp.name / preset / RECORDS
@@ -318,6 +326,7 @@ def plan(
                     exp.name,
                     tuple(sorted(map(Path, deps))) + tuple(evals),
                     call,
+                    cmp.cpus,
                 )
             )
     return Plan(exp, preset, seeds, spec, tuple(steps), root, report_dir, tuple(paths.items()), split)
@@ -511,30 +520,6 @@ def check_commands(p: Plan, parser: argparse.ArgumentParser) -> Plan:
 
 
 # ------------------------------------------------------------------------------------------ machine
-def machine() -> dict[str, object]:
-    """Where this ran: platform, CPU model and count, Python, smoothpolicy version, load average."""
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    try:
-        load = [round(v, 2) for v in os.getloadavg()]
-    except OSError:  # pragma: no cover - not on every platform
-        load = []
-    return {
-        "platform": platform.platform(),
-        "cpu": cpu,
-        "cpu_count": os.cpu_count(),
-        "python": platform.python_version(),
-        "smoothpolicy": __version__,
-        "load_average": load,
-    }
-
-
 # ------------------------------------------------------------------------------------------ dry run
 def describe(p: Plan) -> str:
     """The dry-run listing: every step, whether it is done, and its command."""
@@ -583,73 +568,60 @@ def list_experiments() -> str:
 
 
 # -------------------------------------------------------------------------------------------- execute
-def _prepare(step: Step) -> Call:
-    """The call to run now: with ``resume`` for an interrupted resumable run, else an empty start."""
-    assert step.call is not None, "a planned step has its call"
-    if step.kind != "train" or not step.path.is_dir():
-        return step.call
-    if step.resumable and (step.path / run_files.CHECKPOINT).exists():
-        return replace(step.call, resume=True)
-    if any(step.path.iterdir()):  # started but nothing to resume from: the run starts again
-        shutil.rmtree(step.path)
-    return step.call
-
-
-def step_file(log: Path) -> Path:
-    """The call file of the step whose log is ``log`` (beside it: ``<id>.call.json``)."""
-    return log.with_suffix(".call.json")
-
-
-def _run_child(call: Call, log: Path) -> int:
-    """Run ``call`` in a child process (``python -m smoothpolicy.reproduce.child STEP.json``, the call written
-    to :func:`step_file`) with output to ``log``; on Ctrl-C wait for the child to save."""
-    env = dict(os.environ)
-    env.setdefault("OMP_NUM_THREADS", "1")
-    env["PYTHONUNBUFFERED"] = "1"
-    log.parent.mkdir(parents=True, exist_ok=True)
-    path = step_file(log)
-    atomic_write_json(path, {"argv": list(call.argv()), "call": call.to_json()})
-    with open(log, "ab") as fh:
-        fh.write(f"\n$ smoothpolicy {' '.join(call.argv())}\n".encode())
-        fh.flush()
-        child = subprocess.Popen(
-            [sys.executable, "-m", "smoothpolicy.reproduce.child", str(path)],
-            stdout=fh,
-            stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
-            env=env,
-        )
-        interrupted = False
-        while True:
-            try:
-                rc = child.wait()
-                break
-            except KeyboardInterrupt:  # the child got SIGINT too and is saving; let it finish
-                interrupted = True
-    if interrupted:
-        raise KeyboardInterrupt
-    return rc
-
-
-def _tail(path: Path, lines: int = 15) -> str:
-    try:
-        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
-    except OSError:
-        return ""
-
-
-# A child that ends like this died (killed by a signal, e.g. out of memory) rather than failed: it is retried
-# once. Exit codes 1 (an error), 2 (bad input) and 130 (Ctrl-C) are its own answer and are not retried.
-def _died(rc: int) -> bool:
-    return rc < 0 or (rc > 128 and rc != 130)
-
-
 def _locks(step: Step, train_paths: dict[Path, Path]) -> set[Path]:
     """The folders a step writes: its own output, and for a report the run folders it may evaluate into."""
     out = {step.path}
     if step.kind == "report":
         out |= {train_paths[r] for r in step.after if r in train_paths}
     return out
+
+
+class _LocalSlots:
+    """``--jobs N`` on this machine: N slots, each step a child process in a thread of this one."""
+
+    backend = "local"
+
+    def __init__(self, jobs: int) -> None:
+        self.jobs, self.max_at_once = jobs, jobs
+        self.host = platform.node()
+        self._free = list(range(jobs, 0, -1))
+        self._slot: dict[int, int] = {}
+
+    def admits(self, step: Step, running: list[Step]) -> bool:
+        return bool(self._free)
+
+    def take(self, i: int, step: Step) -> str:
+        self._slot[i] = self._free.pop()
+        return f", slot {self._slot[i]} of {self.jobs}" if self.jobs > 1 else ""
+
+    def release(self, i: int) -> None:
+        self._free.append(self._slot.pop(i))
+
+    def run(self, i: int, step: Step, say: Callable[[str], None]) -> Outcome:
+        attempts, rc = 0, 0
+        started = _dt.datetime.now().astimezone().isoformat(timespec="seconds")
+        ts = time.perf_counter()
+        while attempts < 2:
+            attempts += 1
+            call = _prepare(step)
+            rc = _run_child(call, step.log)
+            if not _died(rc) or attempts == 2:
+                break
+            say(f"its process died (exit {rc}); running it once more")
+        ran = {
+            "host": self.host,
+            "backend": "local",
+            "slot": self._slot[i],
+            "jobs": self.jobs,
+            "attempts": attempts,
+        }
+        return Outcome(rc, time.perf_counter() - ts, list(call.argv()), attempts, started, ran)
+
+    def cancel(self) -> None:  # the children got the terminal's SIGINT and are saving
+        pass
+
+    def close(self) -> None:
+        pass
 
 
 def execute(
@@ -659,89 +631,123 @@ def execute(
     echo: Callable[[str], None] = lambda s: print(s, flush=True),
     jobs: int = 1,
     retrain_stale: bool = False,
+    cluster: str | None = None,
 ) -> int:
-    """Run the steps that are not done, up to ``jobs`` at once, one line per step, then write the report page.
+    """Run the steps that are not done, up to ``jobs`` at once (or as Ray tasks on ``cluster``), one line per
+    step, then write the report page.
 
     A step starts once every step whose outputs it reads (``Step.after``) has finished, and never beside a
     step that writes the same folder; each step is a seeded child process with one thread, so the results
-    are those of the sequential run (``jobs=1``, plan order) whatever the order. A step whose process dies
-    (a signal, e.g. killed for memory) is run once more (continuing a training from its checkpoint). Each
-    step's record says where and how it ran: host, slot (of ``jobs``), attempts, resumed.
+    are those of the sequential run (``jobs=1``, plan order) whatever the order or the machine. A step whose
+    process dies (a signal, e.g. killed for memory; on Ray also its worker or node) is run once more
+    (continuing a training from its checkpoint). Each step's record says where and how it ran (``ran``:
+    host, backend, slot of ``jobs`` or Ray node, attempts) and on which machine.
 
     Args:
         command: the ``smoothpolicy reproduce ...`` command line, for the report.
-        jobs: how many steps may run at once on this machine (>= 1).
+        jobs: how many steps may run at once on this machine (>= 1); with ``cluster``, when > 1, at most
+            that many on the cluster (else as many as its CPUs take).
         retrain_stale: move stale training folders aside and train them again (:func:`check_stale`);
             without it a stale folder stops the run before any step.
+        cluster: the address of a Ray cluster to run every step on as a task
+            (:mod:`smoothpolicy.reproduce.cluster`; the filesystem must be shared); ``None``: this machine.
 
     Returns:
         0, the failing step's exit code, or 130 after Ctrl-C (finished steps keep their records).
 
     Raises:
-        UsageError: a bad ``jobs``, an invalid step config, or a stale folder (before any step runs).
+        UsageError: a bad ``jobs``, an invalid step config, a stale folder, or a cluster that cannot run the
+            steps (unreachable, too small, not sharing the runs folder) — before any step runs.
     """
+    if jobs < 1:
+        raise UsageError(f"--jobs {jobs} must be >= 1 (steps run at once on this machine).")
+    p = build_configs(p)  # the configs the steps build now (a matched run may have finished since)
+    if cluster is None:
+        ex: _LocalSlots | RayExecutor = _LocalSlots(jobs)
+    else:
+        from smoothpolicy.reproduce.cluster import RayExecutor
+
+        ex = RayExecutor.connect(cluster, p.steps, runs_root=p.runs_root, jobs=jobs)
+    try:
+        check_stale(p, retrain_stale=retrain_stale, echo=echo)
+        return _execute(p, ex, command=command, echo=echo)
+    finally:
+        ex.close()
+
+
+def _execute(p: Plan, ex: _LocalSlots | RayExecutor, *, command: str, echo: Callable[[str], None]) -> int:
+    """The scheduling loop of :func:`execute` over the executor ``ex`` (local slots or Ray)."""
     from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
     from smoothpolicy.reproduce.summary import write_summary
 
-    if jobs < 1:
-        raise UsageError(f"--jobs {jobs} must be >= 1 (steps run at once on this machine).")
-    p = build_configs(p)  # the configs the steps build now (a matched run may have finished since)
-    check_stale(p, retrain_stale=retrain_stale, echo=echo)
+    pool = ThreadPoolExecutor(max_workers=ex.max_at_once)
     info = machine()
-    host = platform.node()
     t0 = time.perf_counter()
     n = len(p.steps)
     producer = {step.record: i for i, step in enumerate(p.steps)}
     deps = [{producer[r] for r in step.after if r in producer} for step in p.steps]
     train_paths = {s.record: s.path for s in p.steps if s.kind == "train"}
     locks = [_locks(step, train_paths) for step in p.steps]
-    pending, finished, running, running_slot = list(range(n)), set(), {}, {}
-    free_slots = list(range(jobs, 0, -1))
+    pending, finished, running = list(range(n)), set(), {}
     failed: int | None = None
 
     def tag(i: int) -> str:
         return f"[{i + 1}/{n}] {p.steps[i].name}"
 
-    def run_one(i: int, slot: int) -> tuple[int, float, list[str], int, str, str]:
-        step, attempts, rc = p.steps[i], 0, 0
-        started = _dt.datetime.now().astimezone().isoformat(timespec="seconds")
-        ts = time.perf_counter()
-        while attempts < 2:
-            attempts += 1
-            call = _prepare(step)
-            rc = _run_child(call, step.log)
-            if not _died(rc) or attempts == 2:
-                break
-            echo(f"{tag(i)}: its process died (exit {rc}); running it once more")
-        argv = list(call.argv())
-        return rc, time.perf_counter() - ts, argv, attempts, started, "--resume" in argv
+    def finish(i: int, out: Outcome) -> int | None:
+        """Record step ``i`` if it succeeded; else say why and return the exit code the run ends with."""
+        step = p.steps[i]
+        if out.rc != 0:
+            why = f" ({out.error})" if out.error else ""
+            echo(f"{tag(i)}: failed with exit code {out.rc}{why} after {format_seconds(out.wall_s)}; last lines "
+                 f"of {step.log}:\n{_tail(step.log)}")  # fmt: skip
+            return out.rc if out.rc in (2, 130) else 1
+        missing = [str(f) for f in step.done_files if not f.exists()]
+        if missing:
+            echo(f"{tag(i)}: finished but did not write {', '.join(missing)}; see {step.log}.")
+            return 1
+        atomic_write_json(step.record, {
+            "identity": list(step.identity), "argv": out.argv, "command": step.command, "started": out.started,
+            "wall_s": out.wall_s, "resumed": out.resumed, "machine": out.machine or info,
+            "experiment": p.experiment.name, "ran": out.ran,
+        })  # fmt: skip
+        finished.add(i)
+        again = f", after {out.attempts} attempts" if out.attempts > 1 else ""
+        echo(f"{tag(i)}: done in {format_seconds(out.wall_s)}{again} "
+             f"(elapsed {format_seconds(time.perf_counter() - t0)})")  # fmt: skip
+        return None
 
-    pool = ThreadPoolExecutor(max_workers=jobs)
+    def collect(done: Iterable[Future[Outcome]]) -> None:
+        nonlocal failed
+        for fut in done:
+            i = running.pop(fut)
+            ex.release(i)
+            code = finish(i, fut.result())
+            failed = failed if failed is not None or code is None else code
+
     try:
         while pending or running:
             for i in list(pending) if failed is None else []:
-                if not free_slots:
-                    break
                 if not deps[i] <= finished:
                     continue
                 busy = set().union(*(locks[j] for j in running.values())) if running else set()
                 if locks[i] & busy:
                     continue
+                step = p.steps[i]
+                if not is_done(step) and not ex.admits(step, [p.steps[j] for j in running.values()]):
+                    continue
                 pending.remove(i)
-                if is_done(p.steps[i]):
+                if is_done(step):
                     echo(f"{tag(i)}: done already, skipped")
                     finished.add(i)
                     continue
-                step = p.steps[i]
                 resumed = (
                     " (resuming)" if step.resumable and (step.path / run_files.CHECKPOINT).exists() else ""
                 )
-                slot = free_slots.pop()
-                where = f", slot {slot} of {jobs}" if jobs > 1 else ""
+                where = ex.take(i, step)
                 echo(f"{tag(i)}: running{resumed}{where}, log {step.log}")
-                running[pool.submit(run_one, i, slot)] = i
-                running_slot[i] = slot
+                running[pool.submit(ex.run, i, step, lambda s, i=i: echo(f"{tag(i)}: {s}"))] = i
             if not running:
                 if failed is None and pending:  # cannot happen with a well-formed plan: dependencies wait
                     raise RuntimeError(
@@ -749,35 +755,14 @@ def execute(
                     )
                 break
             done, _ = wait(list(running), return_when=FIRST_COMPLETED)
-            for fut in done:
-                i = running.pop(fut)
-                slot = running_slot.pop(i)
-                free_slots.append(slot)
-                step = p.steps[i]
-                rc, wall, argv, attempts, started, resumed = fut.result()
-                if rc != 0:
-                    echo(f"{tag(i)}: failed with exit code {rc} after {format_seconds(wall)}; last lines of "
-                         f"{step.log}:\n{_tail(step.log)}")  # fmt: skip
-                    failed = failed if failed is not None else (rc if rc in (2, 130) else 1)
-                    continue
-                missing = [str(f) for f in step.done_files if not f.exists()]
-                if missing:
-                    echo(f"{tag(i)}: finished but did not write {', '.join(missing)}; see {step.log}.")
-                    failed = failed if failed is not None else 1
-                    continue
-                atomic_write_json(step.record, {
-                    "identity": list(step.identity), "argv": argv, "command": step.command, "started": started,
-                    "wall_s": wall, "resumed": resumed, "machine": info, "experiment": p.experiment.name,
-                    "ran": {"host": host, "backend": "local", "slot": slot, "jobs": jobs, "attempts": attempts},
-                })  # fmt: skip
-                finished.add(i)
-                again = f", after {attempts} attempts" if attempts > 1 else ""
-                echo(f"{tag(i)}: done in {format_seconds(wall)}{again} "
-                     f"(elapsed {format_seconds(time.perf_counter() - t0)})")  # fmt: skip
-    except KeyboardInterrupt:  # the children got SIGINT too and are saving; wait for them
+            collect(done)
+    except KeyboardInterrupt:  # local: the children got SIGINT too; Ray: cancel the tasks; wait for them
         echo("interrupted: waiting for the running steps to save; finished steps are kept, rerun the same "
              "command to continue.")  # fmt: skip
+        ex.cancel()
         pool.shutdown(wait=True)
+        for fut in [f for f in running if f.done() and not f.exception() and f.result().rc == 0]:
+            finish(running.pop(fut), fut.result())  # steps that finished meanwhile keep their records
         return 130
     finally:
         pool.shutdown(wait=True)
@@ -807,6 +792,11 @@ def reproduce_command(
     """``smoothpolicy reproduce``: ``--list``, ``--dry-run`` or run an experiment (see :func:`execute`).
     Each training step's config is built from its call (:func:`build_configs`) for the stale check.
 
+    ``backend="ray"`` sends every training step's trajectory optimization to Ray (``--backend ray
+    --address A`` in its command, as before); with an ``address`` the steps themselves run as Ray tasks on
+    that cluster too (:mod:`smoothpolicy.reproduce.cluster`: shared filesystem; ``jobs`` > 1 caps the steps
+    at once). Without an address the steps run on this machine (``jobs`` at once).
+
     Raises:
         UsageError: an unknown experiment, preset, seed list, backend, split, a bad ``jobs``, an output
             root that cannot be written, or a stale training folder without ``retrain_stale`` — before any
@@ -829,6 +819,12 @@ def reproduce_command(
     if dry_run:
         echo(describe(pl))
         return 0
+    cluster = address if backend == "ray" and address is not None else None
+    # an address no cluster answers at: say so at once, before any work (Ray itself retries for minutes)
+    if cluster is not None:
+        from smoothpolicy.reproduce.cluster import check_address
+
+        check_address(cluster)
     if not retrain_stale:
         check_stale(pl)
     ensure_writable_dir(runs, "--runs")
@@ -841,7 +837,8 @@ def reproduce_command(
         argv += ["--split", split]
     if jobs > 1:
         argv += ["--jobs", str(jobs)]
-    return execute(pl, command=shlex.join(argv), echo=echo, jobs=jobs, retrain_stale=retrain_stale)
+    return execute(pl, command=shlex.join(argv), echo=echo, jobs=jobs, retrain_stale=retrain_stale,
+                   cluster=cluster)  # fmt: skip
 
 
 __all__ = [

@@ -34,6 +34,7 @@ class Run:
         home: the experiment whose folder holds the run; ``None`` = this experiment. A run shared by
             several experiments is trained once (the same command, checked by a test).
         quick_s: estimated wall time of the ``quick`` preset on the 2-core VM (seconds; for ``--list``).
+        cpus: CPUs its step asks for as a Ray task (``reproduce --backend ray --address``).
     """
 
     name: str
@@ -46,6 +47,7 @@ class Run:
     backend: bool = False
     home: str | None = None
     quick_s: float = 0.0
+    cpus: int = 1
 
 
 @dataclass(frozen=True)
@@ -57,12 +59,14 @@ class Evaluation:
         call: what it runs, e.g. ``Evaluate(episodes=100, disturbances=("none",), ...)``.
         outputs: files it writes into the run folder (all present = done, with the step's record).
         quick_s: estimated wall time of the ``quick`` preset (seconds).
+        cpus: CPUs its step asks for as a Ray task.
     """
 
     run: str
     call: Evaluate | PerturbCheck
     outputs: tuple[str, ...]
     quick_s: float = 0.0
+    cpus: int = 1
 
 
 @dataclass(frozen=True)
@@ -76,6 +80,7 @@ class Compare:
         done_file: the file a finished call has written, relative to its folder (``free/report.md`` where
             ``compare`` writes one report per grasp mode).
         quick_s: estimated wall time (seconds; evaluations are reused, so mostly figures).
+        cpus: CPUs its step asks for as a Ray task.
     """
 
     name: str
@@ -83,6 +88,7 @@ class Compare:
     call: CompareRuns = field(default_factory=CompareRuns)
     done_file: str = "report.md"
     quick_s: float = 10.0
+    cpus: int = 1
 
 
 # ----------------------------------------------------------------------------------- report tables

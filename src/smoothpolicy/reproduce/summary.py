@@ -786,11 +786,13 @@ def _figure(source: str, plan, out: Path) -> list[tuple[str, Path]]:
 
 
 def _ran_on(rec: dict[str, Any]) -> str:
-    """Where and how a step ran, from its record: host, backend, slot of the concurrent jobs, attempts."""
+    """Where and how a step ran, from its record: host, backend, Ray node, slot of the concurrent jobs, attempts."""
     ran = rec.get("ran")
     if not isinstance(ran, dict):
         return MISSING
     text = f"{ran.get('host', '?')} ({ran.get('backend', 'local')}"
+    if ran.get("node"):
+        text += f" node {str(ran['node'])[:12]}, {ran.get('cpus', 1)} CPU"
     if int(ran.get("jobs", 1)) > 1:
         text += f", slot {ran.get('slot')} of {ran.get('jobs')}"
     attempts = int(ran.get("attempts", 1))
