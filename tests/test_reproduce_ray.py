@@ -243,3 +243,39 @@ def test_a_node_that_does_not_see_the_runs_folder_is_exit_2(tmp_path, capsys, mo
     assert not any((tmp_path / "runs").rglob(".steps"))  # no step ran
     assert not list((tmp_path / "runs").glob(".ray-probe-*"))  # the probe file is gone
     assert ray_cluster.is_initialized()  # the caller's connection is left as it was
+
+
+@pytest.mark.slow
+def test_ctrl_c_cancels_the_tasks_and_keeps_the_finished_steps(tmp_path, ray_cluster):
+    """Ctrl-C while the second seed trains on the cluster: exit 130, the first seed's training keeps its record,
+    the running step's child got SIGINT (through the task's cancel) and saved (no record, no process left),
+    nothing else started."""
+    from smoothpolicy.reproduce import runner
+
+    address = ray_cluster.get_runtime_context().gcs_address
+    p = plan("veronica-cartpole", "tiny", seeds=(0, 1), runs_root=tmp_path / "runs", reports_root=tmp_path / "rep",
+             backend="ray", address=address)  # fmt: skip
+    first, second = (s for s in p.steps if s.kind == "train")
+    target = str(step_file(second.log))
+    seen: dict[str, int] = {}
+
+    def interrupt():
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline:
+            pids = [pid for pid, cmd in _children().items() if cmd.rstrip().endswith(target)]
+            if pids:
+                seen["child"] = pids[0]
+                time.sleep(2.0)
+                os.kill(os.getpid(), signal.SIGINT)
+                return
+            time.sleep(0.1)
+
+    threading.Thread(target=interrupt, daemon=True).start()
+    lines: list[str] = []
+    rc = runner.execute(p, command="x", echo=lines.append, cluster=address)
+    assert rc == 130, lines
+    assert "child" in seen and not _alive(seen["child"])
+    assert first.record.exists() and not second.record.exists()
+    assert not any(s.record.exists() for s in p.steps if s.kind != "train")
+    assert any(ln.startswith("interrupted:") for ln in lines)
+    assert "interrupted: the last finished iteration is saved" in second.log.read_text()  # it saved, exit 130

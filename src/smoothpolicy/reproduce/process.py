@@ -154,9 +154,11 @@ def run_child(
         )
         interrupted = False
         while True:
-            try:
-                rc = child.wait()
+            try:  # a Ray cancel raises KeyboardInterrupt in this thread only between bytecodes: poll
+                rc = child.wait(timeout=0.2) if forward_interrupt else child.wait()
                 break
+            except subprocess.TimeoutExpired:
+                continue
             except KeyboardInterrupt:  # the child got (or now gets) SIGINT and is saving; let it finish
                 if forward_interrupt and not interrupted and child.poll() is None:
                     child.send_signal(signal.SIGINT)
@@ -167,10 +169,18 @@ def run_child(
 
 
 def die_with_parent() -> None:
-    """In a step's child: if :data:`PARENT_ENV` names the process that started it, die when that process
-    dies (Linux ``PR_SET_PDEATHSIG``), and exit at once if it is gone already. Elsewhere nothing."""
+    """In a step's child: if :data:`PARENT_ENV` names the process that started it (a Ray worker), take
+    Ctrl-C as ``KeyboardInterrupt`` again and die when that process dies (Linux ``PR_SET_PDEATHSIG``; exit
+    at once if it is gone already). Without it nothing."""
     parent = os.environ.get(PARENT_ENV)
-    if not parent or not sys.platform.startswith("linux"):
+    if not parent:
+        return
+    # A Ray worker blocks (or ignores) SIGINT and its children inherit that: a cancelled task's SIGINT must
+    # reach the step, which then saves and exits 130 as after Ctrl-C
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    if not sys.platform.startswith("linux"):
         return
     import ctypes
 
