@@ -12,7 +12,12 @@ from :mod:`smoothpolicy.runs`). The command line of each step is rendered from i
   ``compare`` calls, tables, figures);
 - :mod:`~smoothpolicy.reproduce.registry`: the experiments, with the papers' numbers;
 - :mod:`~smoothpolicy.reproduce.runner`: folders, steps, done records, the stale check (a training
-  folder whose ``config.json`` differs from the config its call builds now), resumable execution, dry run;
+  folder whose ``config.json`` differs from the config its call builds now), resumable execution (the
+  scheduling rule, ``--jobs`` slots on this machine), dry run;
+- :mod:`~smoothpolicy.reproduce.process`: one step's process for both executors (resume or start again, the
+  child, a death told from a failure);
+- :mod:`~smoothpolicy.reproduce.cluster`: ``--backend ray --address``: every step a Ray task on the cluster
+  (checks before any step: reachable, shared filesystem, big enough; retry on a worker's death; cancel);
 - :mod:`~smoothpolicy.reproduce.child`: ``python -m smoothpolicy.reproduce.child STEP.json``, one step's process;
 - :mod:`~smoothpolicy.reproduce.summary`: the report page.
 """

@@ -162,9 +162,8 @@ class RayExecutor:
             try:
                 ray.init(address=address, log_to_driver=False)
             except (ConnectionError, RuntimeError, ValueError) as exc:
-                raise _unreachable(
-                    address, str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-                ) from exc
+                why = str(exc).strip().splitlines()[0].split(". ")[0].rstrip(".") if str(exc).strip() else ""
+                raise _unreachable(address, why or type(exc).__name__) from exc
             owned = True
         try:
             ex = cls(ray, address, owned=owned, jobs=jobs, cwd=Path.cwd())

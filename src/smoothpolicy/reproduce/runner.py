@@ -7,7 +7,9 @@ call through the same functions as the CLI's handler of its sub-command, so the 
 what ran and can be copied; SB3's global seeding, torch's thread count and MuJoCo state never leak from one
 step into the next; a crash or an out-of-memory kill of one step leaves the orchestrator alive to say which
 step failed; and each step's output goes to its own log file. Ctrl-C reaches the child too (same process
-group); the runner waits for it to save and exits with 130. Nothing here parses a command line.
+group); the runner waits for it to save and exits with 130. Nothing here parses a command line. Steps run
+on this machine (``jobs`` at once, :class:`_LocalSlots`) or, given a cluster's address, as Ray tasks there
+(:mod:`smoothpolicy.reproduce.cluster`); both run a step as :mod:`smoothpolicy.reproduce.process` says.
 
 A step is *done* when its record (``<folder>/.steps/<id>.json``, written after the command exits 0) holds
 the same command and its output files exist; a rerun skips it. A training step that was interrupted is
