@@ -135,6 +135,27 @@ def test_bad_jobs_is_exit_2(tmp_path, capsys):
     assert "--jobs 0 must be >= 1" in capsys.readouterr().err
 
 
+def run_files(root):
+    """relative path -> bytes of every run file (policies, configs, evaluations, metrics; not the step records)
+    under ``root/runs``, ``root`` written as ROOT in configs and evaluations (tests/test_reproduce_ray.py too)."""
+    out = {}
+    for f in sorted((root / "runs").rglob("*")):
+        if f.is_file() and f.suffix in (".pt", ".json", ".jsonl", ".npz") and ".steps" not in f.parts:
+            data = f.read_bytes()
+            if f.name == "config.json" or f.name.startswith("eval-"):
+                data = data.replace(str(root).encode(), b"ROOT")
+            out[f.relative_to(root)] = data
+    return out
+
+
+def metric_rows(data: bytes) -> list[dict]:
+    """The rows of a metrics.jsonl without their wall times (everything else in them is equal across runs)."""
+    return [
+        {x: v for x, v in json.loads(ln).items() if not x.startswith("time")}
+        for ln in data.decode().splitlines()
+    ]
+
+
 @pytest.mark.slow
 def test_two_jobs_give_the_sequential_runs_files(tmp_path, capsys):
     """A real tiny experiment with two seeds, sequential and with --jobs 2: the same policies, evaluations and
@@ -149,27 +170,12 @@ def test_two_jobs_give_the_sequential_runs_files(tmp_path, capsys):
         roots[jobs] = (root, time.perf_counter() - t0)
     capsys.readouterr()
 
-    def files(root):
-        out = {}
-        for f in sorted((root / "runs").rglob("*")):
-            if f.is_file() and f.suffix in (".pt", ".json", ".jsonl", ".npz") and ".steps" not in f.parts:
-                data = f.read_bytes()
-                if f.name == "config.json" or f.name.startswith("eval-"):
-                    data = data.replace(str(root).encode(), b"ROOT")
-                out[f.relative_to(root)] = data
-        return out
-
-    a, b = files(roots[1][0]), files(roots[2][0])
+    a, b = run_files(roots[1][0]), run_files(roots[2][0])
     assert a.keys() == b.keys() and len(a) > 6
     differ = [k for k in a if a[k] != b[k] and k.name != "metrics.jsonl"]
     assert not differ, differ
 
-    def strip(text):  # metrics carry wall times; everything else in them is equal
-        return [
-            {x: v for x, v in json.loads(ln).items() if not x.startswith("time")} for ln in text.splitlines()
-        ]
-
     for k in a:
         if k.name == "metrics.jsonl":
-            assert strip(a[k].decode()) == strip(b[k].decode())
+            assert metric_rows(a[k]) == metric_rows(b[k])
     print(f"sequential {roots[1][1]:.1f} s, --jobs 2 {roots[2][1]:.1f} s")

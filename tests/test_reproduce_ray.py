@@ -107,15 +107,16 @@ def ray_cluster():
         ray.shutdown()
 
 
-def _files(root: Path) -> dict[Path, bytes]:
-    out = {}
-    for f in sorted((root / "runs").rglob("*")):
-        if f.is_file() and f.suffix in (".pt", ".json", ".jsonl", ".npz") and ".steps" not in f.parts:
-            data = f.read_bytes()
-            if f.name == "config.json" or f.name.startswith("eval-"):
-                data = data.replace(str(root).encode(), b"ROOT")
-            out[f.relative_to(root)] = data
-    return out
+def _jobs_helpers():
+    """``run_files`` and ``metric_rows`` of tests/test_reproduce_jobs.py (one comparison for both tests)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "_reproduce_jobs", Path(__file__).with_name("test_reproduce_jobs.py")
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.run_files, module.metric_rows
 
 
 def _children() -> dict[int, str]:
@@ -196,7 +197,8 @@ def test_steps_as_ray_tasks_give_the_sequential_files_and_survive_a_killed_worke
     assert f"{train.name}: its Ray worker died (WorkerCrashedError); running it once more" in out
     assert f"{ev.name}: its process died (exit -9); running it once more" in out
 
-    a, b = _files(seq), _files(ray_root)
+    run_files, metric_rows = _jobs_helpers()
+    a, b = run_files(seq), run_files(ray_root)
     assert (
         a.keys() == b.keys() and any(k.name == "policy.pt" for k in a) and any("eval-" in k.name for k in a)
     )
@@ -211,9 +213,7 @@ def test_steps_as_ray_tasks_give_the_sequential_files_and_survive_a_killed_worke
                     c["config"].pop(f, None)
             assert ca == cb
         if k.name == "metrics.jsonl":  # wall times differ; everything else is equal
-            rows = [[{x: v for x, v in json.loads(ln).items() if not x.startswith("time")}
-                     for ln in d[k].decode().splitlines()] for d in (a, b)]  # fmt: skip
-            assert rows[0] == rows[1]
+            assert metric_rows(a[k]) == metric_rows(b[k])
 
     node = ray_cluster.get_runtime_context().get_node_id()
     for step in p.steps:
