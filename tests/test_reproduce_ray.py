@@ -88,6 +88,23 @@ def test_admission_fills_the_cpus_but_keeps_one_for_trajopt_on_the_cluster(tmp_p
     assert _fake_executor(1).admits(trains[0], [])  # nothing running: a step always starts
 
 
+def test_the_report_says_which_ray_node_ran_a_step():
+    from smoothpolicy.reproduce.summary import _ran_on
+
+    ran = {
+        "host": "n1",
+        "node": "0123456789abcdef",
+        "backend": "ray",
+        "address": "h:1",
+        "cpus": 1,
+        "attempts": 1,
+    }
+    assert _ran_on({"ran": ran}) == "n1 (ray node 0123456789ab, 1 CPU)"
+    assert _ran_on({"ran": {**ran, "cpus": 2, "attempts": 2}}) == (
+        "n1 (ray node 0123456789ab, 2 CPUs, 2 attempts: the first process died)"
+    )
+
+
 def replace_cpus(step, cpus):
     from dataclasses import replace
 

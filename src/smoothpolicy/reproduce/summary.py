@@ -792,7 +792,8 @@ def _ran_on(rec: dict[str, Any]) -> str:
         return MISSING
     text = f"{ran.get('host', '?')} ({ran.get('backend', 'local')}"
     if ran.get("node"):
-        text += f" node {str(ran['node'])[:12]}, {ran.get('cpus', 1)} CPU"
+        cpus = int(ran.get("cpus", 1))
+        text += f" node {str(ran['node'])[:12]}, {cpus} CPU{'s' if cpus != 1 else ''}"
     if int(ran.get("jobs", 1)) > 1:
         text += f", slot {ran.get('slot')} of {ran.get('jobs')}"
     attempts = int(ran.get("attempts", 1))
