@@ -212,7 +212,8 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--preset", default="quick", help="quick (a 2-core machine) or paper (the papers' sizes)")
     p.add_argument("--seeds", default=None, help="comma-separated training seeds (default: the preset's)")
     p.add_argument("--backend", default=None, help="trajectory-optimization backend of training: local, ray")
-    p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
+    p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray): the steps run as "
+                   "Ray tasks there (one CPU each; shared filesystem), and training's trajectory optimization too")  # fmt: skip
     p.add_argument("--split", default="test",
                    help="evaluation split of the evaluate, perturb-check and compare steps: test (reported numbers) "
                    "or val (tuning; report in REPORTS/<experiment>/<preset>-val/)")  # fmt: skip
