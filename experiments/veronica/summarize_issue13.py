@@ -7,7 +7,7 @@ Usage::
         --method "BC SAR=runs/final/kuka3-bc-sar-seed{0..4}" --pair "VERONICA SAR:BC SAR"
 
 Each ``--method NAME=FOLDERS`` lists run folders (comma-separated; shell braces expand first), one per
-training seed, each holding ``eval-<disturbance>.json`` of the **test** split written by
+training seed, each holding ``eval-<disturbance>.json`` of the **test** split (``eval-val-…`` with ``--split val``) written by
 ``smoothpolicy evaluate`` with the same evaluation seed and episodes (so the starts and noise are paired
 across methods and seeds). Per method and disturbance the episodes are pooled over seeds (concatenated) and
 summarized with the library's percentile bootstrap (``smoothpolicy.evaluation.bootstrap_ci``, 10,000
@@ -35,13 +35,13 @@ def slug(d: str) -> str:
     return d.replace(":", "_")
 
 
-def load(folder: str, disturbance: str) -> dict | None:
-    path = Path(folder) / eval_file_name(slug(disturbance))
+def load(folder: str, disturbance: str, split: str = "test") -> dict | None:
+    path = Path(folder) / eval_file_name(slug(disturbance), split=split)
     if not path.exists():
         return None
     data = json.loads(path.read_text())
-    if data.get("split") != "test":
-        raise SystemExit(f"{path} is not a test-split evaluation (split {data.get('split')!r}).")
+    if data.get("split") != split:
+        raise SystemExit(f"{path} is not a {split}-split evaluation (split {data.get('split')!r}).")
     return data
 
 
@@ -61,6 +61,7 @@ def main() -> None:
     ap.add_argument("--pair", action="append", default=[], help="A:B (paired A − B)")
     ap.add_argument("--disturbances", default=",".join(DISTURBANCES))
     ap.add_argument("--out", required=True)
+    ap.add_argument("--split", default="test", help="test (reported numbers) or val (tuning, docs/TUNING.md)")
     args = ap.parse_args()
     methods = {}
     for spec in args.method:
@@ -71,7 +72,7 @@ def main() -> None:
     pooled: dict = {}
     for m, folders in methods.items():
         for d in disturbances:
-            evals = [load(f, d) for f in folders]
+            evals = [load(f, d, args.split) for f in folders]
             if any(e is None for e in evals):
                 continue
             err = np.concatenate([as_array(e["episodes"]["task_error"]) for e in evals])  # diverged: inf
@@ -108,7 +109,7 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    lines = ["# kuka3-reach quick: precision and VERONICA vs BC (test split)", ""]
+    lines = [f"# kuka3-reach quick: precision and VERONICA vs BC ({args.split} split)", ""]
     lines.append(
         "Per method and disturbance, episodes pooled over training seeds; 95 % percentile-bootstrap "
         "intervals (10,000 resamples). Task error in m; diverged roll-outs count as +inf."
