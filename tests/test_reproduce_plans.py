@@ -2,7 +2,9 @@
 preset (default seeds, seeds 0,1, --split val, --backend ray) — kind, argv, identity, folders, done files,
 records, dependencies — equals the frozen plan in ``oracles/reproduce_plans.json.gz``, written by
 ``oracles/make_reproduce_plans.py`` from main at 01aa180 (the same but for the perturb-check steps of
-``--split val``, which now get ``--split val`` and ``eval-val-perturb.json``: issue 14, test_reproduce_split)."""
+``--split val``, which now get ``--split val`` and ``eval-val-perturb.json``: issue 14, test_reproduce_split), regenerated once
+since for one intended change: the smoothness-zoo's SB3 runs gained a spectral-norm row and are resumable
+(issue 16)."""
 
 from __future__ import annotations
 

@@ -25,7 +25,7 @@ def _write(path: Path, obj) -> None:
 def test_the_zoo_plans_every_method_and_a_dry_run_writes_nothing(tmp_path, capsys):
     p = plan("smoothness-zoo", "quick", runs_root=tmp_path / "r", reports_root=tmp_path / "rep")
     trains = [s for s in p.steps if s.kind == "train"]
-    assert p.seeds == (0, 1, 2) and len(trains) == 3 * (8 + 10)
+    assert p.seeds == (0, 1, 2) and len(trains) == 3 * (8 + 12)  # kuka3: 8 methods; SB3: 2 algorithms x 6
     kuka = [s.argv for s in trains if "veronica" in s.argv]
     regs = {a[a.index("--reg") + 1] for a in kuka}
     assert regs == set(KINDS)  # every regularizer kind, plus spectral norm as a network option
@@ -33,6 +33,8 @@ def test_the_zoo_plans_every_method_and_a_dry_run_writes_nothing(tmp_path, capsy
     sb3 = [s.argv for s in trains if s.argv[1].startswith("sb3-")]
     assert {a[1] for a in sb3} == {"sb3-ppo", "sb3-sac"} and all("Pendulum-v1" in a for a in sb3)
     assert {a[a.index("--reg") + 1] for a in sb3 if "--reg" in a} == {"caps-spatial", "lcp", "ar", "sar"}
+    assert sum("--spectral-norm" in a for a in sb3) == 6  # the spectral-norm row of PPO and SAC, 3 seeds
+    assert all(s.resumable for s in trains if s.argv[1].startswith("sb3-"))  # train sb3-* --resume
     shared = [s for s in trains if "veronica-table1" in str(s.path)]  # none/gaussian/ar/sar train once
     assert len(shared) == 12
     argv = [
@@ -46,7 +48,7 @@ def test_the_zoo_plans_every_method_and_a_dry_run_writes_nothing(tmp_path, capsy
     ]
     assert cli.main(argv) == 0
     out = capsys.readouterr().out
-    assert out.count(" to run  smoothpolicy ") == len(p.steps) == 3 * (18 + 8)  # trains + kuka3 evaluations
+    assert out.count(" to run  smoothpolicy ") == len(p.steps) == 3 * (20 + 8)  # trains + kuka3 evaluations
     assert not (tmp_path / "r").exists()
 
 

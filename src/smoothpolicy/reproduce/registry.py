@@ -610,6 +610,7 @@ ZOO_SB3: tuple[tuple[str, str, Fields], ...] = (  # (label, name, SB3Config fiel
     ("LCP", "lcp", (("reg", "lcp"), ("coef", 0.1))),
     ("AR (SR²L)", "ar", (("reg", "ar"), ("coef", 1), ("eps", 0.05))),  # coef 1: written `--coef 1`
     ("SAR", "sar", (("reg", "sar"), ("coef", 1), ("eps", 0.05))),
+    ("spectral norm", "sn", (("spectral_norm", True),)),
 )
 ZOO_SB3_STEPS = {"quick": {"ppo": 100_000, "sac": 15_000}, "paper": {"ppo": 500_000, "sac": 50_000}}
 
@@ -632,7 +633,7 @@ def _smoothness_zoo(preset: str) -> ExperimentSpec:
             sb3.append(Run(
                 name=f"pendulum-{algo}-{short}",
                 call=TrainSB3(algorithm=f"sb3-{algo}", fields=fields),
-                label=label, done_file=run_files.eval_file_name("final"), resumable=False,
+                label=label, done_file=run_files.eval_file_name("final"), resumable=True,
                 quick_s=600 if algo == "ppo" else 900,
             ))  # fmt: skip
     pairs = lambda runs: tuple((r.label, r.name) for r in runs)  # noqa: E731
