@@ -13,6 +13,13 @@ centre and half-range of the limits); the policy clamps to the limits as SB3 cli
 ``policy.pt`` acts exactly like SB3's deterministic policy and ``evaluate``/``compare`` accept the folder.
 The run folder also keeps ``sb3_model.zip`` and ``vecnormalize.pkl``.
 
+Presets are named config instances (:data:`PPO_PRESETS`: ``quick`` = :data:`PPO_QUICK`, ``paper`` =
+:data:`PPO_PAPER`). ``checkpoint.pt`` is written at every rollout boundary (after PPO's update, before the next
+rollout; :mod:`smoothpolicy.sb3.resume`: the SB3 model, the generators, each environment's last reset and
+``VecNormalize``'s statistics), so ``--resume`` continues an interrupted run from its last finished update. When
+every episode ended at that boundary (``n_steps`` a multiple of the task's horizon ``T``, as in the presets, and
+no episode diverged) the resumed run is the uninterrupted one bit for bit.
+
 Note: SB3 seeds Python's, numpy's and torch's global generators from ``seed`` (its own ``set_random_seed``).
 """
 
@@ -29,10 +36,10 @@ from typing import Any, Literal
 import numpy as np
 import torch
 
-from smoothpolicy.config import check
+from smoothpolicy.config import Presets, check
 from smoothpolicy.policies import ControlPolicy, make_policy, save_policy
 from smoothpolicy.runio import UsageError
-from smoothpolicy.runs import CONFIG, RunFolder, open_run, read_metrics
+from smoothpolicy.runs import CONFIG, RunFolder, open_run, read_metrics, same_config_except
 from smoothpolicy.tasks import TASKS, Task, make_task
 
 SB3_MODEL = "sb3_model.zip"
@@ -105,6 +112,19 @@ class PPOConfig:
         return asdict(self)
 
 
+# ----------------------------------------------------------------------------------------- presets
+# Presets are named config instances (DESIGN.md conventions, 2); the task is an option (``--task``), not a row.
+# quick: PPOConfig's defaults (4 copies x 600 steps per rollout, a multiple of every task's T; gamma 0.995 as
+# the terminal cost comes at step T; log-std -0.5 in [-1, 1] action units): 100k steps, minutes on 2 cores.
+PPO_QUICK = PPOConfig()
+# paper: VERONICA Sec. 5 (Fig. 5): "PPO is trained for 3e6 timesteps" with Stable Baselines 3 (App. D.1); the
+# paper names no other PPO setting, so the rest is the quick row. Fig. 5 is kuka3-reach; other tasks take it too.
+PPO_PAPER = PPOConfig(steps=3_000_000)
+PPO_PRESETS = Presets("PPO", quick=lambda: PPO_QUICK, paper=lambda: PPO_PAPER)
+# a resumed run may change these (the new total, the threads); every other field must match the folder's
+RESUMABLE_CHANGES = ("steps", "torch_threads")
+
+
 def matched_steps(run_dir: str | Path) -> tuple[int, dict[str, Any]]:
     """Environment steps equal to a VERONICA/BC run's samples: ``num_trajectories × T × iterations run``.
 
@@ -143,16 +163,21 @@ def matched_steps(run_dir: str | Path) -> tuple[int, dict[str, Any]]:
     }
 
 
-def config_from(sets: dict[str, str], match_samples: str | None = None, log=print) -> PPOConfig:
-    """The PPO config of ``train ppo``: ``PPOConfig()`` with the fields in ``sets``; ``match_samples`` (a
-    VERONICA/BC run folder) sets ``task`` and ``steps`` from that run (:func:`matched_steps`).
+def config_from(
+    sets: dict[str, str], match_samples: str | None = None, log=print, preset: str = "quick"
+) -> PPOConfig:
+    """The PPO config of ``train ppo``: the ``preset`` (:data:`PPO_PRESETS`) with the fields in ``sets``;
+    ``match_samples`` (a VERONICA/BC run folder) sets ``task`` and ``steps`` from that run
+    (:func:`matched_steps`).
 
     Raises:
-        UsageError: both ``steps`` and ``match_samples``, a task that differs from the run's, or no task.
+        UsageError: an unknown preset, both ``steps`` and ``match_samples``, a task that differs from the
+            run's, or no task.
     """
     from smoothpolicy.config import apply_overrides
 
     sets = dict(sets)
+    base = PPO_PRESETS(preset)
     if match_samples:
         if "steps" in sets:
             raise UsageError("give either --steps or --match-samples, not both.")
@@ -166,7 +191,7 @@ def config_from(sets: dict[str, str], match_samples: str | None = None, log=prin
             f"{details['iterations']} iteration(s) = {steps} steps")  # fmt: skip
     if "task" not in sets:
         raise UsageError("--task is required (or --match-samples RUN to take the task of that run).")
-    return apply_overrides(PPOConfig(), sets)
+    return apply_overrides(base, sets)
 
 
 # ---------------------------------------------------------------------------------------- conversion
@@ -203,64 +228,137 @@ def sb3_to_control_policy(model: Any, vecnorm: Any | None, task: Task, cfg: PPOC
 
 
 def make_vec_env(cfg: PPOConfig):
-    """``n_envs`` copies of the task's environment (action-rescaled, monitored), in a ``VecNormalize``."""
+    """``n_envs`` copies of the task's environment (action-rescaled, monitored, resets recorded for
+    ``--resume``: :class:`~smoothpolicy.sb3.resume.ResetRecorder`, which changes nothing else), in a
+    ``VecNormalize``."""
     import gymnasium as gym
     from gymnasium.wrappers import RescaleAction
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
+    from smoothpolicy.sb3.resume import ResetRecorder
     from smoothpolicy.sim.env import env_id, register_envs
 
     register_envs()
     eid = env_id(cfg.task)
 
     def factory():
-        return Monitor(RescaleAction(gym.make(eid), -1.0, 1.0), info_keywords=("task_error",))
+        return Monitor(RescaleAction(ResetRecorder(gym.make(eid)), -1.0, 1.0), info_keywords=("task_error",))
 
     venv = DummyVecEnv([factory for _ in range(cfg.n_envs)])
     venv.seed(cfg.seed)
     return VecNormalize(venv, norm_obs=True, norm_reward=cfg.normalize_reward, clip_obs=10.0, gamma=cfg.gamma)
 
 
+def _recorders(venv: Any) -> list[Any]:
+    """The :class:`~smoothpolicy.sb3.resume.ResetRecorder` of each environment of :func:`make_vec_env`."""
+    from smoothpolicy.sb3.resume import ResetRecorder
+
+    out = []
+    for env in venv.venv.envs:
+        while not isinstance(env, ResetRecorder):
+            env = env.env
+        out.append(env)
+    return out
+
+
 @dataclass(frozen=True)
 class PPOResult:
+    """What :func:`train` did: the folder, the policy, the environment steps done, whether Ctrl-C stopped it,
+    and on ``resume`` whether the continuation is exact (``None`` for a new run)."""
+
     out_dir: Path
     policy: ControlPolicy
     timesteps: int
     interrupted: bool
+    resumed_exactly: bool | None = None
 
 
-def train(cfg: PPOConfig, out_dir: str | Path, *, progress: bool = True, verbose: bool = True) -> PPOResult:
-    """Train PPO and write the run folder (``config.json``, ``metrics.jsonl``, ``policy.pt``, ``sb3_model.zip``).
+def train(
+    cfg: PPOConfig,
+    out_dir: str | Path,
+    *,
+    resume: bool = False,
+    progress: bool = True,
+    verbose: bool = True,
+    preset: str | None = None,
+) -> PPOResult:
+    """Train PPO and write the run folder (``config.json``, ``metrics.jsonl``, ``checkpoint.pt``, ``policy.pt``,
+    ``sb3_model.zip``, ``vecnormalize.pkl``).
 
-    ``metrics.jsonl`` gets one record per rollout: ``timesteps``, ``ep_cost_mean`` (mean undiscounted
-    episode cost of the episodes finished in that rollout), ``ep_task_error_mean`` (m), ``episodes``,
-    ``time``. Ctrl-C stops training and still writes the policy of the last update (``interrupted`` in
-    the result).
+    ``metrics.jsonl`` gets one record per rollout: ``iteration`` (the rollout's number), ``timesteps``,
+    ``ep_cost_mean`` (mean undiscounted episode cost of the episodes finished in that rollout),
+    ``ep_task_error_mean`` (m), ``episodes``, ``time``. ``checkpoint.pt`` is written at every rollout boundary
+    and when training ends. Ctrl-C stops training and still writes the policy of the last update
+    (``interrupted`` in the result); the checkpoint stays the last boundary's.
+
+    ``resume=True`` continues the ``ppo`` run in ``out_dir`` from its checkpoint up to ``cfg.steps`` in all; its
+    config must equal ``cfg`` except for :data:`RESUMABLE_CHANGES`. A new run refuses a folder that holds any
+    run (:class:`~smoothpolicy.runs.RunFolder`); every check comes before anything in the folder changes.
+    ``preset`` is recorded beside the config.
     """
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
 
     from smoothpolicy.runio import progress_bar
+    from smoothpolicy.sb3.resume import (
+        checkpoint_to_resume,
+        load_model,
+        reset_as_checkpointed,
+        restore_training_state,
+        training_state,
+    )
 
     cfg = cfg.validate()
     task = make_task(cfg.task)
-    # refuses a folder holding any run; PPO has no presets, SB3 trains on the CPU
-    run = RunFolder(out_dir, "ppo", cfg.to_json(), resume=False, meta={"preset": None, "device": "cpu"})
+    record = cfg.to_json()
+    differ = same_config_except(*RESUMABLE_CHANGES)
+    state = checkpoint_to_resume(out_dir, "ppo", record, differ, cfg.steps) if resume else None
+    # a new run refuses a folder holding any run; on resume, another algorithm or config; SB3 trains on the CPU
+    run = RunFolder(
+        out_dir, "ppo", record, resume=resume, check=differ, meta={"preset": preset, "device": "cpu"}
+    )
     out = run.path
     threads = torch.get_num_threads()
     torch.set_num_threads(cfg.torch_threads)
     venv = make_vec_env(cfg)
+    recorders = _recorders(venv)
     t0 = time.perf_counter()
+    exact: bool | None = None
+    if state is None:
+        model = PPO(
+            "MlpPolicy", venv, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
+            learning_rate=cfg.learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,
+            ent_coef=cfg.ent_coef, seed=cfg.seed, device="cpu", verbose=0,
+            policy_kwargs=dict(net_arch=dict(pi=list(cfg.hidden), vf=list(cfg.hidden)), activation_fn=torch.nn.Tanh,
+                               log_std_init=cfg.log_std_init),
+        )  # fmt: skip
+        n_records = 0
+    else:
+        model = load_model(PPO, state, venv)
+        restore_training_state(model, state, recorders)
+        exact = reset_as_checkpointed(model, state)
+        n_records = int(state["metrics_records"])
+        run.truncate_metrics(n_records)  # the records after the checkpoint are written again
+
+    def checkpoint() -> None:
+        run.save_checkpoint(training_state(model, recorders, metrics_records=n_records))
 
     class _Log(BaseCallback):
         def __init__(self) -> None:
             super().__init__()
             self.costs: list[float] = []
             self.errors: list[float] = []
+            self.last_ckpt = int(model.num_timesteps)
             self.bar = progress_bar(
                 total=cfg.steps, desc=f"ppo {cfg.task}", disable=not progress, unit="step", leave=True
             )
+            self.bar.update(int(model.num_timesteps))
+
+        def _on_rollout_start(self) -> None:  # after PPO's update, before the next rollout: a boundary
+            if self.num_timesteps > self.last_ckpt:
+                checkpoint()
+                self.last_ckpt = self.num_timesteps
 
         def _on_step(self) -> bool:
             self.bar.update(cfg.n_envs)
@@ -273,7 +371,10 @@ def train(cfg: PPOConfig, out_dir: str | Path, *, progress: bool = True, verbose
             return True
 
         def _on_rollout_end(self) -> None:
+            nonlocal n_records
+            n_records += 1
             rec = {
+                "iteration": n_records,
                 "timesteps": int(self.num_timesteps),
                 "ep_cost_mean": float(np.mean(self.costs)) if self.costs else None,
                 "ep_task_error_mean": float(np.mean(self.errors)) if self.errors else None,
@@ -287,15 +388,12 @@ def train(cfg: PPOConfig, out_dir: str | Path, *, progress: bool = True, verbose
 
     interrupted = False
     log = _Log()
-    model = PPO(
-        "MlpPolicy", venv, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
-        learning_rate=cfg.learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,
-        ent_coef=cfg.ent_coef, seed=cfg.seed, device="cpu", verbose=0,
-        policy_kwargs=dict(net_arch=dict(pi=list(cfg.hidden), vf=list(cfg.hidden)), activation_fn=torch.nn.Tanh,
-                           log_std_init=cfg.log_std_init),
-    )  # fmt: skip
+    remaining = cfg.steps - int(model.num_timesteps)
     try:
-        model.learn(total_timesteps=cfg.steps, callback=log, progress_bar=False)
+        if remaining > 0:
+            model.learn(total_timesteps=remaining, callback=log, progress_bar=False,
+                        reset_num_timesteps=state is None)  # fmt: skip
+        checkpoint()
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -309,9 +407,10 @@ def train(cfg: PPOConfig, out_dir: str | Path, *, progress: bool = True, verbose
     run.write_bytes(VECNORMALIZE, pickle.dumps(venv))
     venv.close()
     if verbose:
-        state = "interrupted" if interrupted else "finished"
-        print(f"[ppo] {state} after {model.num_timesteps} steps; run folder {out}", flush=True)
-    return PPOResult(out, policy, int(model.num_timesteps), interrupted)
+        word = "interrupted" if interrupted else "finished"
+        how = {None: "", True: " (resumed exactly)", False: " (resumed; a new episode at the resume)"}[exact]
+        print(f"[ppo] {word} after {model.num_timesteps} steps{how}; run folder {out}", flush=True)
+    return PPOResult(out, policy, int(model.num_timesteps), interrupted, exact)
 
 
 def with_overrides(cfg: PPOConfig, **overrides: Any) -> PPOConfig:
@@ -320,6 +419,10 @@ def with_overrides(cfg: PPOConfig, **overrides: Any) -> PPOConfig:
 
 
 __all__ = [
+    "PPO_PAPER",
+    "PPO_PRESETS",
+    "PPO_QUICK",
+    "RESUMABLE_CHANGES",
     "PPOConfig",
     "PPOResult",
     "make_vec_env",

@@ -230,47 +230,53 @@ def _cmd_train_veronica(args: argparse.Namespace) -> int:
 
 
 def _add_train_ppo(tsub: argparse._SubParsersAction, name: str) -> None:
-    from smoothpolicy.algorithms.ppo import PPOConfig
+    from smoothpolicy.algorithms.ppo import PPO_PRESETS, PPOConfig
 
     p = add_parser(tsub, name, "PPO baseline (Stable-Baselines3) on the task's Gymnasium environment",
                 "Train Stable-Baselines3 PPO on smoothpolicy/<Task>-v0 (reward = -step cost, horizon T) and write a "
-                "run folder (config.json, metrics.jsonl, policy.pt as a smoothpolicy policy, sb3_model.zip) that "
-                "evaluate and compare accept. --match-samples RUN sets --steps to that run's num_trajectories x T x "
-                "ADMM iterations run (VERONICA Fig. 5 at equal sample count).",
+                "run folder (config.json, metrics.jsonl, checkpoint.pt at every rollout boundary, policy.pt as a "
+                "smoothpolicy policy, sb3_model.zip) that evaluate and compare accept. --preset quick is PPOConfig's "
+                "defaults, paper the 3e6 steps of VERONICA Fig. 5. --match-samples RUN sets --steps to that run's "
+                "num_trajectories x T x ADMM iterations run (VERONICA Fig. 5 at equal sample count).",
                 "examples:\n  smoothpolicy train ppo --task kuka3-reach --steps 200000 --out runs/kuka3-ppo\n"
+                "  smoothpolicy train ppo --task kuka3-reach --steps 200000 --out runs/kuka3-ppo --resume"
+                "   # continue a killed run\n"
                 "  smoothpolicy train ppo --match-samples runs/kuka3-sar --out runs/kuka3-ppo")  # fmt: skip
     p.add_argument(
         "--match-samples", default=None, metavar="RUN", help="set --steps from a VERONICA/BC run folder"
     )
-    add_run_options(p, PPOConfig, ("algorithm", "matched_run"), ())
+    add_run_options(p, PPOConfig, ("algorithm", "matched_run"), PPO_PRESETS.names)
     p.set_defaults(func=_cmd_train_ppo, config=ppo_config)
 
 
 def ppo_config(args: argparse.Namespace):
-    return ppo_config_of(args.match_samples, _overrides(args))
+    return ppo_config_of(args.match_samples, _overrides(args), preset=args.preset)
 
 
-def ppo_config_of(match_samples: str | None = None, overrides: Mapping[str, str] | None = None, log=log):
-    """``train ppo``: ``PPOConfig()`` with ``overrides``; ``match_samples`` takes task and steps from that run."""
+def ppo_config_of(match_samples: str | None = None, overrides: Mapping[str, str] | None = None, log=log,
+                  preset: str = "quick"):  # fmt: skip
+    """``train ppo``: the ``preset`` (``ppo.PPO_PRESETS``) with ``overrides``; ``match_samples`` takes task and
+    steps from that run."""
     from smoothpolicy.algorithms.ppo import config_from
 
-    return config_from(dict(overrides or {}), match_samples, log=log)
+    return config_from(dict(overrides or {}), match_samples, log=log, preset=preset)
 
 
 def _cmd_train_ppo(args: argparse.Namespace) -> int:
-    return run_train_ppo(ppo_config(args), args.out, progress=not args.no_progress)
+    return run_train_ppo(ppo_config(args), args.out, preset=args.preset, resume=args.resume,
+                         progress=not args.no_progress)  # fmt: skip
 
 
-def run_train_ppo(cfg, out: str, *, progress: bool = True) -> int:
+def run_train_ppo(
+    cfg, out: str, *, preset: str | None = None, resume: bool = False, progress: bool = True
+) -> int:
     from smoothpolicy.algorithms import ppo
 
-    result = ppo.train(cfg, out, progress=progress)
+    result = ppo.train(cfg, out, resume=resume, progress=progress, preset=preset)
     print(f"policy:  {result.out_dir / 'policy.pt'}  (SB3 model: {result.out_dir / 'sb3_model.zip'})")
     if result.interrupted:
-        print(
-            f"interrupted after {result.timesteps} steps; the policy of the last update is saved.",
-            file=sys.stderr,
-        )
+        print(f"interrupted after {result.timesteps} steps; the policy of the last update is saved; continue "
+              "from the last rollout boundary with --resume.", file=sys.stderr)  # fmt: skip
         return 130
     return 0
 

@@ -295,7 +295,13 @@ def train(
     from smoothpolicy.runio import progress_bar
     from smoothpolicy.runs import same_config_except
     from smoothpolicy.sb3.algorithms import SmoothPPO, SmoothSAC
-    from smoothpolicy.sb3.resume import ResetRecorder, load_model, restore_training_state, training_state
+    from smoothpolicy.sb3.resume import (
+        ResetRecorder,
+        checkpoint_to_resume,
+        load_model,
+        restore_training_state,
+        training_state,
+    )
 
     recorder = ResetRecorder(_check_env(cfg))  # every check before the folder is touched
     env = Monitor(recorder)
@@ -304,20 +310,11 @@ def train(
     differ = same_config_except(*RESUMABLE_CHANGES)
     state: dict[str, Any] | None = None
     if resume:  # every check before anything in the folder changes: its algorithm, config, checkpoint, steps
-        saved = RunFolder(out_dir, cfg.algorithm, None, resume=True, check=lambda old, _: differ(old, record))
-        if not saved.has_checkpoint():
+        try:
+            state = checkpoint_to_resume(out_dir, cfg.algorithm, record, differ, cfg.steps)
+        except UsageError:
             env.close()
-            raise UsageError(
-                f"--resume: {str(saved.path)!r} holds no checkpoint.pt to continue from; start a new run without "
-                "--resume in a new folder."
-            )
-        state = saved.load_checkpoint()
-        if cfg.steps < int(state["num_timesteps"]):
-            env.close()
-            raise UsageError(
-                f"--steps {cfg.steps} is below the {int(state['num_timesteps'])} steps the run in "
-                f"{str(saved.path)!r} already did; give the new total."
-            )
+            raise
     # refuses a folder holding another run (or, on resume, another algorithm or config); SB3 trains on the CPU
     run = RunFolder(out_dir, cfg.algorithm, record, resume=resume, check=differ,
                     meta={"preset": None, "device": "cpu"})  # fmt: skip
