@@ -123,6 +123,8 @@ def test_veronica_exposes_every_fit_field_including_the_linf_ball():
             ["expert", "--env", ENV, "--normalize-obs", "maybe"],
             "normalize_obs must be true or false, got 'maybe'.",
         ),
+        (["train", "gail", "--env", ENV, "--iterations", "x"], "iterations must be an integer, got 'x'."),
+        (["train", "spacil", "--env", ENV, "--seed", "1.5"], "seed must be an integer, got '1.5'."),
         (
             ["train", "ppo", "--task", "kuka3-reach", "--hidden", "64,x"],
             "hidden must be comma-separated integers",
@@ -155,3 +157,46 @@ def test_overrides_parse_by_type_and_presets_are_named_instances():
     assert presets("quick", seed=3) == TRPOConfig(seed=3) and presets.names == ("quick",)
     with pytest.raises(UsageError, match="--preset must be one of quick, got 'huge'."):
         presets("huge")
+
+
+@pytest.mark.parametrize("algorithm", ["gail", "spacil"])
+def test_the_imitation_seed_iterations_batch_size_are_generated_options_of_the_trpo_fields(algorithm):
+    parser = build_parser()
+
+    def cfg(*argv):
+        args = parser.parse_args(["train", algorithm, "--env", ENV, "--out", "x", *argv])
+        return args.config(args)
+
+    base = cfg()
+    assert base.trpo.seed == 0  # the seed the hand-written --seed defaulted to
+    for option, name, text in (("--seed", "seed", "3"), ("--iterations", "iterations", "7"),
+                               ("--batch-size", "batch_size", "123")):  # fmt: skip
+        want = dataclasses.replace(base, trpo=dataclasses.replace(base.trpo, **{name: int(text)}))
+        assert cfg(option, text) == cfg("--set", f"trpo.{name}={text}") == want, option  # exactly that field
+    assert cfg("--iterations", "7", "--set", "trpo.iterations=9").trpo.iterations == 9  # --set comes last
+
+
+def test_a_nested_option_takes_its_help_from_the_nested_config_and_must_exist_and_not_shadow():
+    import argparse
+
+    from smoothpolicy.commands.train import IMITATION_TRPO_OPTIONS
+
+    p = argparse.ArgumentParser()
+    config.add_options(p, GAILConfig, nested=IMITATION_TRPO_OPTIONS)
+    helps = {a.option_strings[0]: a.help for a in p._actions if a.option_strings}
+    assert helps["--iterations"] == config.field_docs(TRPOConfig)["iterations"] + " (trpo.iterations)"
+    with pytest.raises(ValueError, match="no field 'nope'"):
+        config.add_options(argparse.ArgumentParser(), GAILConfig, nested=("trpo.nope",))
+    with pytest.raises(ValueError, match="would shadow the field 'seed'"):
+        config.add_options(argparse.ArgumentParser(), _Outer, nested=("inner.seed",))
+
+
+@dataclasses.dataclass(frozen=True)
+class _Inner:
+    seed: int = 0
+
+
+@dataclasses.dataclass(frozen=True)
+class _Outer:  # a nested field named like a top-level one
+    inner: _Inner = dataclasses.field(default_factory=_Inner)
+    seed: int = 1

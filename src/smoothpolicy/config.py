@@ -4,7 +4,9 @@ A config is a frozen dataclass beside the code that uses it, each field document
 ``Attributes:`` section (Google style; inherited fields take their parent's text). From it:
 
 * :func:`add_options` adds ``--field-name VALUE`` for every top-level field (help text and accepted values
-  from the docstring and the type hint) and ``--set a.b=VALUE`` for any field, nested ones included;
+  from the docstring and the type hint), ``--name VALUE`` for the nested fields a command names (``train
+  gail``'s ``--seed``, ``--iterations``, ``--batch-size`` are ``trpo.seed``, ``trpo.iterations``,
+  ``trpo.batch_size``) and ``--set a.b=VALUE`` for any field, nested ones included;
 * :func:`overrides_from_args` collects what was given, :func:`apply_overrides` parses each value by the
   field's type hint (``bool``, ``int``, ``float``, ``str``, ``Literal``, ``tuple[int, ...]``, ``X | None``)
   and returns a new config (``dataclasses.replace``: nothing is merged by hand);
@@ -257,33 +259,58 @@ def option_name(field: str) -> str:
     return "--" + field.replace("_", "-")
 
 
+def _field_of(cls: type, dotted: str) -> tuple[Any, str]:
+    """``(type hint, help text)`` of the field ``dotted`` (``a.b`` for a nested one) of ``cls``."""
+    *head, last = dotted.split(".")
+    for part in head:
+        cls = _hints(cls)[part]
+        if not dataclasses.is_dataclass(cls):
+            raise ValueError(f"{part!r} of {dotted!r} is not a nested config")
+    hints = _hints(cls)
+    if last not in hints:
+        raise ValueError(f"{cls.__name__} has no field {last!r} ({dotted!r})")
+    return hints[last], field_docs(cls).get(last, "")
+
+
+def _add_field_option(group: Any, option: str, dotted: str, hint: Any, text: str) -> None:
+    inner, _ = _optional(hint)
+    if typing.get_origin(inner) in (Literal, tuple) or inner is bool:
+        text = f"{text} Accepted: {accepted(hint)}."
+    many = typing.get_origin(inner) is tuple  # --hidden 64,64 or --hidden 64 64
+    group.add_argument(
+        option_name(option), dest=_DEST + dotted, default=argparse.SUPPRESS,
+        metavar="W" if many else option.upper(), nargs="+" if many else None,
+        help=text.replace("%", "%%") or None,
+    )  # fmt: skip
+
+
 def add_options(
     parser: argparse.ArgumentParser,
     cls: type,
     *,
     skip: Sequence[str] = (),
+    nested: Sequence[str] = (),
     title: str = "configuration (override the preset)",
     sets: bool = True,
 ) -> None:
     """``--field-name VALUE`` for every top-level, non-nested field of ``cls`` not in ``skip`` (values are
-    parsed by :func:`apply_overrides`, so a bad one is one sentence and exit 2), and (``sets=True``)
-    ``--set a.b=VALUE`` (repeatable) for any field, nested ones included. ``title=None``: no group heading."""
+    parsed by :func:`apply_overrides`, so a bad one is one sentence and exit 2), ``--name VALUE`` for each
+    nested field in ``nested`` (``trpo.iterations`` -> ``--iterations``, its help from the nested config's
+    docstring; the name must not be a top-level field's), and (``sets=True``) ``--set a.b=VALUE``
+    (repeatable) for any field, nested ones included. ``title=None``: no group heading."""
     group = parser.add_argument_group(title) if title else parser
     docs = field_docs(cls)
     hints = _hints(cls)
     for f in dataclasses.fields(cls):
         if f.name in skip or dataclasses.is_dataclass(hints[f.name]):
             continue
-        text = docs.get(f.name, "")
-        inner, _ = _optional(hints[f.name])
-        if typing.get_origin(inner) in (Literal, tuple) or inner is bool:
-            text = f"{text} Accepted: {accepted(hints[f.name])}."
-        many = typing.get_origin(inner) is tuple  # --hidden 64,64 or --hidden 64 64
-        group.add_argument(
-            option_name(f.name), dest=_DEST + f.name, default=argparse.SUPPRESS,
-            metavar="W" if many else f.name.upper(), nargs="+" if many else None,
-            help=text.replace("%", "%%") or None,
-        )  # fmt: skip
+        _add_field_option(group, f.name, f.name, hints[f.name], docs.get(f.name, ""))
+    for dotted in nested:
+        short = dotted.rsplit(".", 1)[-1]
+        if short in hints:
+            raise ValueError(f"--{short} of {dotted!r} would shadow the field {short!r} of {cls.__name__}")
+        hint, text = _field_of(cls, dotted)
+        _add_field_option(group, short, dotted, hint, f"{text} ({dotted})".strip())
     if not sets:
         return
     group.add_argument(
@@ -303,16 +330,10 @@ def parse_sets(pairs: Sequence[str] | None) -> dict[str, str]:
     return out
 
 
-def overrides_from_args(args: argparse.Namespace, aliases: Mapping[str, str] | None = None) -> dict[str, str]:
-    """The fields given on the command line: hand-written options named in ``aliases`` (an option's dest ->
-    its dotted field, e.g. ``{"iterations": "trpo.iterations"}``) first, then the ``--field-name`` options,
-    then ``--set`` pairs (a later one wins)."""
+def overrides_from_args(args: argparse.Namespace) -> dict[str, str]:
+    """The fields given on the command line: the options of :func:`add_options` (``--field-name``, and the
+    nested fields' own options) first, then ``--set`` pairs (a later one wins)."""
     out = {
-        field: str(getattr(args, dest))
-        for dest, field in (aliases or {}).items()
-        if getattr(args, dest, None) is not None
-    }
-    out |= {
         k[len(_DEST) :]: ",".join(v) if isinstance(v, list) else v
         for k, v in vars(args).items()
         if k.startswith(_DEST)

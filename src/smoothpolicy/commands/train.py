@@ -23,7 +23,11 @@ from smoothpolicy.runio import UsageError
 
 
 def add_run_options(
-    p: argparse.ArgumentParser, cls: type, skip: Sequence[str], presets: Sequence[str]
+    p: argparse.ArgumentParser,
+    cls: type,
+    skip: Sequence[str],
+    presets: Sequence[str],
+    nested: Sequence[str] = (),
 ) -> None:
     from smoothpolicy.config import add_options
 
@@ -34,13 +38,13 @@ def add_run_options(
         )
         p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     add_no_progress(p)
-    add_options(p, cls, skip=skip)
+    add_options(p, cls, skip=skip, nested=nested)
 
 
-def _overrides(args: argparse.Namespace, **aliases: str) -> dict[str, str]:
+def _overrides(args: argparse.Namespace) -> dict[str, str]:
     from smoothpolicy.config import overrides_from_args
 
-    return overrides_from_args(args, aliases)
+    return overrides_from_args(args)
 
 
 def add_expert(sub: argparse._SubParsersAction) -> None:
@@ -110,6 +114,12 @@ def _cmd_demos(args: argparse.Namespace) -> int:
     return call(run_demos, args)
 
 
+# the generator's fields `train gail|spacil` names with options of their own (generated from TRPOConfig, so
+# typed, validated and documented as every other option; `--set trpo.FIELD=VALUE` reaches the rest): the
+# spellings of the scripts, docs and reproduce steps (`--seed 0 --iterations 100 --batch-size 5000`)
+IMITATION_TRPO_OPTIONS = ("trpo.seed", "trpo.iterations", "trpo.batch_size")
+
+
 def _add_train_imitation(tsub: argparse._SubParsersAction, name: str) -> None:
     from smoothpolicy.algorithms.gail import PRESETS, GAILConfig
 
@@ -118,19 +128,18 @@ def _add_train_imitation(tsub: argparse._SubParsersAction, name: str) -> None:
     p = add_parser(tsub, name, "SPaCIL: GAIL + policy and cost smoothness" if smooth else "GAIL with a TRPO generator",
                 f"Imitate demonstrations with {what}. Writes a run folder; policy.pt is the best policy on a "
                 "separate evaluation environment and eval-final.json its return over 100 episodes and J over "
-                "150 trajectories. TRPO fields: --set trpo.FIELD=VALUE.")  # fmt: skip
+                "150 trajectories. --seed, --iterations and --batch-size are the generator's trpo.seed, "
+                "trpo.iterations and trpo.batch_size; any other TRPO field: --set trpo.FIELD=VALUE.")  # fmt: skip
     p.add_argument("--env", required=True, help="Gymnasium id, e.g. Hopper-v5")
-    p.add_argument("--seed", type=int, default=0, help="seed (trpo.seed)")
-    p.add_argument("--iterations", type=int, default=None, help="trpo.iterations (default: the preset's)")
-    p.add_argument("--batch-size", type=int, default=None, help="trpo.batch_size (default: the preset's)")
-    add_run_options(p, GAILConfig, () if smooth else ("lambda1", "lambda2"), PRESETS)
+    add_run_options(
+        p, GAILConfig, () if smooth else ("lambda1", "lambda2"), PRESETS, nested=IMITATION_TRPO_OPTIONS
+    )
     p.set_defaults(func=_cmd_train_imitation, config=imitation_config, smooth=smooth)
 
 
 def imitation_config(args: argparse.Namespace):
-    overrides = _overrides(args, iterations="trpo.iterations", batch_size="trpo.batch_size")
     return imitation_config_of(
-        "spacil" if args.smooth else "gail", args.env, args.preset, args.seed, overrides
+        "spacil" if args.smooth else "gail", args.env, args.preset, 0, _overrides(args)
     )
 
 
