@@ -46,19 +46,11 @@ def _demos(path, episodes: int = 3) -> str:
     return str(path)
 
 
-def _tiny(demos: str, lambda1: float = 0.0, lambda2: float = 0.0, iterations: int = 1) -> GAILConfig:
-    trpo = TRPOConfig(
-        env_id=ENV,
-        seed=3,
-        iterations=iterations,
-        batch_size=400,
-        num_envs=2,
-        policy_hidden=(16, 16),
-        value_hidden=(16,),
-        eval_every=1,
-        eval_episodes=1,
-        value_epochs=1,
-    )
+def _tiny(
+    trpo: TRPOConfig, demos: str, lambda1: float = 0.0, lambda2: float = 0.0, iterations: int = 1
+) -> GAILConfig:
+    """GAIL/SPaCIL of ``iterations`` iterations with the ``tiny_trpo`` generator (conftest.py)."""
+    trpo = replace(trpo, iterations=iterations)
     return GAILConfig(
         trpo=trpo,
         demos=demos,
@@ -177,12 +169,12 @@ def test_mixed_pairs_lie_between_expert_and_agent_rows():
 
 
 @pytest.fixture(scope="module")
-def one_iteration_runs(tmp_path_factory):
+def one_iteration_runs(tmp_path_factory, tiny_trpo):
     root = tmp_path_factory.mktemp("gail")
     demos = _demos(root / "demos.npz")
     runs = {}
     for name, l1, l2 in (("gail", 0.0, 0.0), ("pol", 1.0, 0.0), ("cost", 0.0, 10.0)):
-        runs[name] = train(_tiny(demos, l1, l2), root / name, progress=False)
+        runs[name] = train(_tiny(tiny_trpo, demos, l1, l2), root / name, progress=False)
     return demos, runs
 
 
@@ -282,9 +274,9 @@ def test_presets_follow_table3():
     assert replace(g, lambda2=0.1).algorithm == "spacil"
 
 
-def test_demonstrations_for_another_env_are_refused(one_iteration_runs, tmp_path):
+def test_demonstrations_for_another_env_are_refused(one_iteration_runs, tmp_path, tiny_trpo):
     demos, _ = one_iteration_runs
-    cfg = _tiny(demos)
+    cfg = _tiny(tiny_trpo, demos)
     with pytest.raises(
         UsageError, match="holds 'InvertedPendulum-v5' demonstrations but --env is 'Hopper-v5'"
     ):
@@ -293,9 +285,9 @@ def test_demonstrations_for_another_env_are_refused(one_iteration_runs, tmp_path
         train(replace(cfg, demos=""), tmp_path / "y", progress=False)
 
 
-def test_gail_resume_and_final_evaluation(one_iteration_runs, tmp_path):
+def test_gail_resume_and_final_evaluation(one_iteration_runs, tmp_path, tiny_trpo):
     demos, _ = one_iteration_runs
-    cfg = replace(_tiny(demos, 0.1, 0.1, iterations=1), final_eval_episodes=2, j_trajectories=2)
+    cfg = replace(_tiny(tiny_trpo, demos, 0.1, 0.1, iterations=1), final_eval_episodes=2, j_trajectories=2)
     run = train(cfg, tmp_path / "r", progress=False)
     run = train(
         replace(cfg, trpo=replace(cfg.trpo, iterations=2)), tmp_path / "r", resume=True, progress=False

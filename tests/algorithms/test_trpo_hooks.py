@@ -24,19 +24,6 @@ from smoothpolicy.algorithms.trpo import (
 from smoothpolicy.runio import read_jsonl
 from smoothpolicy.runs import RunFolder
 
-CFG = TRPOConfig(
-    env_id="InvertedPendulum-v5",
-    seed=3,
-    iterations=2,
-    batch_size=400,
-    num_envs=2,
-    policy_hidden=(16, 16),
-    value_hidden=(16,),
-    eval_every=1,
-    eval_episodes=1,
-    value_epochs=1,
-)
-
 
 def _reference_trpo(cfg: TRPOConfig) -> tuple[dict, dict, list[float]]:
     """The TRPO loop as it was before the hooks (no run folder): ``(policy state, value state, evals)``."""
@@ -77,10 +64,10 @@ def _reference_trpo(cfg: TRPOConfig) -> tuple[dict, dict, list[float]]:
     return policy.state_dict(), value.state_dict(), evals
 
 
-def test_trpo_through_the_hooks_is_bitwise_the_reference_loop(tmp_path):
-    run = train(CFG, tmp_path / "r", progress=False)
+def test_trpo_through_the_hooks_is_bitwise_the_reference_loop(tmp_path, tiny_trpo):
+    run = train(tiny_trpo, tmp_path / "r", progress=False)
     state = torch.load(run / "checkpoint.pt", weights_only=True)
-    ref_policy, ref_value, ref_evals = _reference_trpo(CFG)
+    ref_policy, ref_value, ref_evals = _reference_trpo(tiny_trpo)
     assert state["policy"].keys() == ref_policy.keys()
     for key in ref_policy:
         assert torch.equal(state["policy"][key], ref_policy[key]), key
@@ -115,15 +102,15 @@ class _Recorder(TRPOHooks):
         return {"hook_state": torch.tensor(len(self.calls))}
 
 
-def test_hooks_run_in_order_add_metrics_and_checkpoint_state_without_changing_trpo(tmp_path):
+def test_hooks_run_in_order_add_metrics_and_checkpoint_state_without_changing_trpo(tmp_path, tiny_trpo):
     hooks = _Recorder()
-    run = RunFolder(tmp_path / "h", "trpo", asdict(CFG), resume=False)
-    train_with_hooks(CFG, run, hooks, progress=False)
-    assert hooks.calls == ["setup"] + ["reward", "extra_loss", "after_update"] * CFG.iterations
+    run = RunFolder(tmp_path / "h", "trpo", asdict(tiny_trpo), resume=False)
+    train_with_hooks(tiny_trpo, run, hooks, progress=False)
+    assert hooks.calls == ["setup"] + ["reward", "extra_loss", "after_update"] * tiny_trpo.iterations
     rows = read_jsonl(tmp_path / "h" / "metrics.jsonl")
     assert [r["hook_metric"] for r in rows] == [4.0, 7.0]
     state = torch.load(tmp_path / "h" / "checkpoint.pt", weights_only=True)
     assert int(state["hook_state"]) == 7
-    plain = torch.load(train(CFG, tmp_path / "p", progress=False) / "checkpoint.pt", weights_only=True)
+    plain = torch.load(train(tiny_trpo, tmp_path / "p", progress=False) / "checkpoint.pt", weights_only=True)
     assert all(torch.equal(state["policy"][k], v) for k, v in plain["policy"].items())
     assert math.isfinite(rows[-1]["best_eval_return"]) and np.isfinite(rows[-1]["kl"])

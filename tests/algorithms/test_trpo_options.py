@@ -26,47 +26,34 @@ from smoothpolicy.algorithms.trpo import (
 )
 from smoothpolicy.policies import GaussianMLP, RunningNormalizer
 
-CFG = TRPOConfig(
-    env_id="InvertedPendulum-v5",
-    seed=3,
-    iterations=2,
-    batch_size=400,
-    num_envs=2,
-    policy_hidden=(16, 16),
-    value_hidden=(16,),
-    eval_every=1,
-    eval_episodes=1,
-    value_epochs=1,
-)
-
 
 def _linears(module: torch.nn.Module) -> list[torch.nn.Linear]:
     return [m for m in module.modules() if isinstance(m, torch.nn.Linear)]
 
 
-def _build(init: str):
-    cfg = replace(CFG, init=init, policy_hidden=(64, 32), value_hidden=(48,))
+def _build(base: TRPOConfig, init: str):
+    cfg = replace(base, init=init, policy_hidden=(64, 32), value_hidden=(48,))
     gen = torch.Generator().manual_seed(0)
     policy, value = build_actor_critic(cfg, 11, 3, -np.ones(3), np.ones(3), gen, {})
     return policy.net.mean_net, value
 
 
-def test_uniform_init_is_pytorch_default_linear_distribution():
-    mean_net, value = _build("uniform")
+def test_uniform_init_is_pytorch_default_linear_distribution(tiny_trpo):
+    mean_net, value = _build(tiny_trpo, "uniform")
     for layer in _linears(mean_net) + _linears(value):
         k = 1 / math.sqrt(layer.in_features)
         for w in (layer.weight.detach(), layer.bias.detach()):
             assert float(w.abs().max()) <= k  # U(-k, k): bound k, std k/√3 (PyTorch's nn.Linear default)
         assert float(layer.weight.detach().std()) == pytest.approx(k / math.sqrt(3), rel=0.1)
     # unlike "paper", the output layer is not shrunk
-    paper_out, uniform_out = _linears(_build("paper")[0])[-1], _linears(mean_net)[-1]
+    paper_out, uniform_out = _linears(_build(tiny_trpo, "paper")[0])[-1], _linears(mean_net)[-1]
     paper_out, uniform_out = paper_out.requires_grad_(False), uniform_out.requires_grad_(False)
     assert float(paper_out.bias.abs().max()) == 0 and float(uniform_out.bias.abs().max()) > 0
     assert float(uniform_out.weight.std()) > 5 * float(paper_out.weight.std())
 
 
-def test_orthogonal_init_has_sb3_gains():
-    mean_net, value = _build("orthogonal")
+def test_orthogonal_init_has_sb3_gains(tiny_trpo):
+    mean_net, value = _build(tiny_trpo, "orthogonal")
     for net, out_gain in ((mean_net, 0.01), (value, 1.0)):
         layers = _linears(net)
         for i, layer in enumerate(layers):
@@ -78,15 +65,15 @@ def test_orthogonal_init_has_sb3_gains():
             assert float(layer.bias.detach().abs().max()) == 0
 
 
-def test_while_sampling_normalizes_each_step_as_the_policy_saw_it():
+def test_while_sampling_normalizes_each_step_as_the_policy_saw_it(tiny_trpo):
     """The recorded features equal a slow loop that folds step t into a fresh normalizer and then
     normalizes step t, in the batch's (environment by environment) order."""
     from smoothpolicy.sim.gym_utils import VecSampler
 
     gen = torch.Generator().manual_seed(0)
-    policy, _ = build_actor_critic(CFG, 4, 1, -3 * np.ones(1), 3 * np.ones(1), gen, {})
+    policy, _ = build_actor_critic(tiny_trpo, 4, 1, -3 * np.ones(1), 3 * np.ones(1), gen, {})
     seen: list = []
-    sampler = VecSampler(CFG.env_id, 3, seed=5)
+    sampler = VecSampler(tiny_trpo.env_id, 3, seed=5)
     try:
         batch = sampler.sample(sample_actions(policy, gen, seen), 60)
     finally:
@@ -126,8 +113,8 @@ def test_averaged_kl_fisher_is_the_joint_one_over_act_dim():
     torch.testing.assert_close(mean, joint / 4)
 
 
-def test_sb3_matching_options_train_and_record(tmp_path):
-    cfg = sb3_matching(CFG)
+def test_sb3_matching_options_train_and_record(tmp_path, tiny_trpo):
+    cfg = sb3_matching(tiny_trpo)
     assert {k: getattr(cfg, k) for k in SB3_MATCHING} == SB3_MATCHING
     run = train(cfg, tmp_path / "m", progress=False)
     state = torch.load(run / "checkpoint.pt", weights_only=True)
@@ -137,11 +124,11 @@ def test_sb3_matching_options_train_and_record(tmp_path):
     assert saved["kl_over_actions"] == "mean" and saved["normalizer_update"] == "while_sampling"
 
 
-def test_runs_saved_before_the_options_resume_with_their_old_behaviour():
-    now = asdict(CFG)
+def test_runs_saved_before_the_options_resume_with_their_old_behaviour(tiny_trpo):
+    now = asdict(tiny_trpo)
     old = {k: v for k, v in now.items() if k not in SB3_MATCHING}
     assert resume_check(old, now) == []
-    assert resume_check(old, asdict(sb3_matching(CFG))) == sorted(SB3_MATCHING)
+    assert resume_check(old, asdict(sb3_matching(tiny_trpo))) == sorted(SB3_MATCHING)
     nested_old, nested_now = {"lambda1": 1.0, "trpo": old}, {"lambda1": 1.0, "trpo": now}
     assert resume_check(nested_old, nested_now) == []
-    assert resume_check(nested_old, {"lambda1": 1.0, "trpo": asdict(sb3_matching(CFG))}) == ["trpo"]
+    assert resume_check(nested_old, {"lambda1": 1.0, "trpo": asdict(sb3_matching(tiny_trpo))}) == ["trpo"]
