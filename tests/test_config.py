@@ -16,6 +16,7 @@ from smoothpolicy.algorithms.trpo import TRPOConfig
 from smoothpolicy.algorithms.veronica import VeronicaConfig
 from smoothpolicy.cli import build_parser, main
 from smoothpolicy.runio import UsageError
+from smoothpolicy.sb3.run import SB3Config
 
 ENV = "InvertedPendulum-v5"
 COMMANDS = {
@@ -25,6 +26,8 @@ COMMANDS = {
     "train spacil": (GAILConfig, ["train", "spacil", "--env", ENV], {"trpo.env_id"}),
     "train ppo": (PPOConfig, ["train", "ppo", "--task", "kuka3-reach"], {"algorithm", "matched_run"}),
     "expert": (TRPOConfig, ["expert", "--env", ENV], {"env_id"}),
+    "train sb3-ppo": (SB3Config, ["train", "sb3-ppo"], {"algorithm"}),
+    "train sb3-sac": (SB3Config, ["train", "sb3-sac"], {"algorithm"}),
 }
 
 
@@ -79,7 +82,7 @@ def test_every_field_of_every_config_is_reachable_from_the_cli(command):
 
 
 def test_every_config_field_is_documented():
-    for cls in (VeronicaConfig, GAILConfig, TRPOConfig, PPOConfig):
+    for cls in (VeronicaConfig, GAILConfig, TRPOConfig, PPOConfig, SB3Config):
         docs = config.field_docs(cls)
         missing = [f.name for f in dataclasses.fields(cls) if not docs.get(f.name)]
         assert not missing, (cls.__name__, missing)

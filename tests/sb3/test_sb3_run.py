@@ -223,3 +223,66 @@ def test_resume_refuses_another_algorithm_or_config_with_exit_2(tmp_path, capsys
     assert rc == 2 and word in err and err.count(". ") <= 1, err
     after = {p.name: p.read_bytes() for p in out.iterdir()} if out.exists() else None
     assert after == before  # nothing touched
+
+
+# --- --preset --------------------------------------------------------------------------------------------
+def _cfg(algo, *argv):
+    from smoothpolicy.cli import build_parser
+
+    args = build_parser().parse_args(["train", algo, "--out", "o", *argv])
+    return args.config(args)
+
+
+@pytest.mark.parametrize("algo", ["sb3-ppo", "sb3-sac"])
+def test_quick_is_sb3s_defaults_and_an_option_changes_exactly_its_field(algo):
+    from smoothpolicy.sb3.run import SB3_QUICK, SB3Config
+
+    quick = _cfg(algo, "--preset", "quick")
+    assert quick == _cfg(algo) == SB3_QUICK[algo] == SB3Config(algorithm=algo)
+    assert quick.learning_rate == 3e-4  # SB3's PPO and SAC default
+    changed = _cfg(algo, "--learning-rate", "0.002")
+    assert {k for k, v in changed.to_json().items() if quick.to_json()[k] != v} == {"learning_rate"}
+
+
+def test_zoo_is_rl_baselines3_zoos_pendulum_sac_row_and_other_rows_are_refused(tmp_path, capsys):
+    from smoothpolicy.sb3.run import SB3_ZOO
+
+    zoo = _cfg("sb3-sac", "--preset", "zoo")
+    assert zoo == SB3_ZOO[("sb3-sac", "Pendulum-v1")]
+    # hyperparams/sac.yml: "Pendulum-v1: n_timesteps: 20000, learning_rate: 1e-3"; the rest SB3's defaults
+    assert (zoo.env, zoo.steps, zoo.learning_rate) == ("Pendulum-v1", 20_000, 1e-3)
+    assert {k for k, v in zoo.to_json().items() if _cfg("sb3-sac").to_json()[k] != v} == {
+        "steps",
+        "learning_rate",
+    }
+    assert _cfg("sb3-sac", "--preset", "zoo", "--steps", "500").steps == 500
+    out = tmp_path / "r"
+    assert main(["train", "sb3-sac", "--preset", "zoo", "--env", "Hopper-v5", "--out", str(out)]) == 2
+    assert "no rl-baselines3-zoo row for sb3-sac on Hopper-v5" in capsys.readouterr().err and not out.exists()
+    with pytest.raises(SystemExit):  # sb3-ppo has quick only (argparse's choices: exit 2)
+        _cfg("sb3-ppo", "--preset", "zoo")
+
+
+def test_the_learning_rate_reaches_sb3_and_the_preset_is_recorded(tmp_path):
+    out = tmp_path / "sac"
+    assert (
+        _train(
+            "sb3-sac", out, 64, ["--learning-starts", "32", "--learning-rate", "0.002"], "--preset", "quick"
+        )
+        == 0
+    )
+    model, _ = _params(out, "sb3-sac")
+    assert model.actor.optimizer.param_groups[0]["lr"] == 0.002
+    assert json.loads((out / "config.json").read_text())["preset"] == "quick"
+
+
+def test_a_run_written_before_learning_rate_existed_resumes(tmp_path):
+    out = tmp_path / "old"
+    assert _train("sb3-ppo", out, 64, ["--n-steps", "32", "--batch-size", "32"]) == 0
+    data = json.loads((out / "config.json").read_text())
+    del data["config"]["learning_rate"]  # as config.json was written before the field
+    (out / "config.json").write_text(json.dumps(data))
+    assert _train("sb3-ppo", out, 96, ["--n-steps", "32", "--batch-size", "32"], "--resume") == 0
+    assert _params(out, "sb3-ppo")[0].num_timesteps == 96
+    assert _train("sb3-ppo", out, 128, ["--n-steps", "32", "--batch-size", "32", "--learning-rate", "1e-3"],
+                  "--resume") == 2  # fmt: skip

@@ -28,15 +28,16 @@ def add_run_options(
     skip: Sequence[str],
     presets: Sequence[str],
     nested: Sequence[str] = (),
+    *,
+    preset_help: str = "quick (a 2-core laptop) or paper",
+    resume_help: str = "continue the run in --out from its checkpoint",
 ) -> None:
     from smoothpolicy.config import add_options
 
     p.add_argument("--out", required=True, help="run folder to write (or to continue with --resume)")
     if presets:
-        p.add_argument(
-            "--preset", default="quick", choices=list(presets), help="quick (a 2-core laptop) or paper"
-        )
-        p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+        p.add_argument("--preset", default="quick", choices=list(presets), help=preset_help)
+        p.add_argument("--resume", action="store_true", help=resume_help)
     add_no_progress(p)
     add_options(p, cls, skip=skip, nested=nested)
 
@@ -292,7 +293,7 @@ def run_train_ppo(
 
 # `smoothpolicy train sb3-ppo|sb3-sac`: SB3 with a smoothness term on the actor (smoothpolicy.sb3, docs/SB3.md)
 def _add_train_sb3(tsub: argparse._SubParsersAction, name: str) -> None:
-    from smoothpolicy.sb3.run import SB3Config
+    from smoothpolicy.sb3.run import PRESET_NAMES, SB3Config
 
     algo = "PPO" if name == "sb3-ppo" else "SAC"
     p = tsub.add_parser(
@@ -304,34 +305,42 @@ def _add_train_sb3(tsub: argparse._SubParsersAction, name: str) -> None:
         "policy.pt, sb3_model.zip) that load_policy and export accept, and evaluate for a smoothpolicy task env.",
         epilog=f"examples:\n  smoothpolicy train {name} --env Pendulum-v1 --reg lcp --coef 0.1 --steps 20000 "
         f"--out runs/pendulum-{name}-lcp\n  smoothpolicy train {name} --env Pendulum-v1 --reg lcp --coef 0.1 --steps "
-        f"40000 --out runs/pendulum-{name}-lcp --resume   # continue to 40000 steps in all",
+        f"40000 --out runs/pendulum-{name}-lcp --resume   # continue to 40000 steps in all"
+        + ("\n  smoothpolicy train sb3-sac --preset zoo --reg lcp --coef 0.1 --out runs/pendulum-sac-zoo-lcp"
+           "   # rl-baselines3-zoo's Pendulum-v1 row" if name == "sb3-sac" else ""),
     )  # fmt: skip
-    add_run_options(p, SB3Config, ("algorithm",), ())
-    p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint up to "
-                   "--steps in all (the other options as the run's)")  # fmt: skip
+    zoo = " or zoo (rl-baselines3-zoo's tuned row: Pendulum-v1)" if "zoo" in PRESET_NAMES[name] else ""
+    add_run_options(p, SB3Config, ("algorithm",), PRESET_NAMES[name], preset_help=f"quick (SB3's defaults){zoo}",
+                    resume_help="continue the run in --out from its checkpoint up to --steps in all (the other "
+                    "options as the run's)")  # fmt: skip
     p.set_defaults(func=_cmd_train_sb3, config=sb3_config, algorithm_name=name)
 
 
 def sb3_config(args: argparse.Namespace):
-    return sb3_config_of(args.algorithm_name, _overrides(args))
+    return sb3_config_of(args.algorithm_name, _overrides(args), preset=args.preset)
 
 
-def sb3_config_of(algorithm: str, overrides: Mapping[str, str] | None = None):
-    """``train sb3-ppo|sb3-sac``: ``SB3Config(algorithm)`` with ``overrides``."""
+def sb3_config_of(algorithm: str, overrides: Mapping[str, str] | None = None, preset: str = "quick"):
+    """``train sb3-ppo|sb3-sac``: the ``preset``'s row (``sb3.run.SB3_PRESETS``) for the algorithm and the
+    environment asked for, with ``overrides``."""
     from smoothpolicy.config import apply_overrides
-    from smoothpolicy.sb3.run import SB3Config
+    from smoothpolicy.sb3.run import SB3_PRESETS
 
-    return apply_overrides(SB3Config(algorithm=algorithm), overrides or {})
+    overrides = dict(overrides or {})
+    return apply_overrides(SB3_PRESETS(preset, algorithm=algorithm, env=overrides.get("env")), overrides)
 
 
 def _cmd_train_sb3(args: argparse.Namespace) -> int:
-    return run_train_sb3(sb3_config(args), args.out, resume=args.resume, progress=not args.no_progress)
+    return run_train_sb3(sb3_config(args), args.out, preset=args.preset, resume=args.resume,
+                         progress=not args.no_progress)  # fmt: skip
 
 
-def run_train_sb3(cfg, out: str, *, resume: bool = False, progress: bool = True) -> int:
+def run_train_sb3(
+    cfg, out: str, *, preset: str | None = None, resume: bool = False, progress: bool = True
+) -> int:
     from smoothpolicy.sb3.run import train
 
-    result = train(cfg, out, resume=resume, progress=progress)
+    result = train(cfg, out, resume=resume, progress=progress, preset=preset)
     print(f"policy:  {result.out_dir / 'policy.pt'}  (SB3 model: {result.out_dir / 'sb3_model.zip'})")
     if result.interrupted:
         print(f"interrupted after {result.timesteps} steps; continue with --resume.", file=sys.stderr)

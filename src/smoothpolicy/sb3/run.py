@@ -14,6 +14,11 @@ environment that is a smoothpolicy task (``smoothpolicy/<Name>-v0``) ``config.js
 ``evaluate`` / ``compare`` accept the folder; for other environments (e.g. ``Pendulum-v1``) evaluate with
 :func:`smoothpolicy.evaluation.evaluate_gym_policy`.
 
+Presets are named config instances (:data:`SB3_PRESETS`): ``quick`` is :class:`SB3Config`'s defaults (SB3's own
+hyperparameters, any environment); ``zoo`` is rl-baselines3-zoo's tuned row for the algorithm and environment
+(:data:`SB3_ZOO`: SAC on Pendulum-v1; the zoo's PPO row for Pendulum-v1 needs gSDE and 4 environments, which
+this command does not offer, so ``train sb3-ppo`` has ``quick`` only).
+
 Requirements: a Box observation space (flat vectors) and a bounded Box action space; SB3's default
 ``MlpPolicy`` (a flatten extractor without weights) with ``net_arch = hidden``.
 """
@@ -22,14 +27,15 @@ from __future__ import annotations
 
 import io
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Literal
 
 import numpy as np
 import torch
 
-from smoothpolicy.config import check
+from smoothpolicy.config import Presets, check, field_defaults
 from smoothpolicy.policies import ControlPolicy, make_policy, save_policy
 from smoothpolicy.runio import UsageError
 from smoothpolicy.runs import RunFolder, eval_file_name
@@ -61,6 +67,7 @@ class SB3Config:
         norm: ``l2`` or ``linf`` ball.
         hidden: actor (and critic) hidden widths (SB3's ``net_arch``).
         spectral_norm: spectral normalization of the actor's linear layers (``SmoothPPO(spectral_norm=True)``).
+        learning_rate: Adam step size of the actor and critic (SB3's default 3e-4, PPO and SAC alike).
         n_steps: PPO: steps per rollout (SB3's default 2048).
         batch_size: mini-batch size; 0 = SB3's default (PPO 64, SAC 256).
         learning_starts: SAC: steps before the first update (SB3's default 100).
@@ -84,6 +91,7 @@ class SB3Config:
     norm: Literal["l2", "linf"] = "l2"
     hidden: tuple[int, ...] = (64, 64)
     spectral_norm: bool = False
+    learning_rate: float = 3e-4
     n_steps: int = 2048
     batch_size: int = 0
     learning_starts: int = 100
@@ -95,7 +103,7 @@ class SB3Config:
             self,
             positive_int=("steps", "torch_threads", "n_steps"),
             nonneg_int=("adv_steps", "lcp_projections", "batch_size", "learning_starts", "eval_episodes"),
-            positive=("eps", "spatial_std"),
+            positive=("eps", "spatial_std", "learning_rate"),
             nonneg=("coef", "temporal_coef", "lr_adv", "init_std"),
             widths=("hidden",),
         )
@@ -111,6 +119,38 @@ class SB3Config:
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
+
+
+# ----------------------------------------------------------------------------------------- presets
+# Presets are named config instances (DESIGN.md conventions, 2). quick: SB3Config's defaults, i.e. SB3's own
+# hyperparameters (a 2-core laptop: Pendulum-v1 in minutes). zoo: the rows of rl-baselines3-zoo's
+# hyperparams/<algo>.yml ("Pendulum-v1: n_timesteps 20000, learning_rate 1e-3" for SAC), the rest SB3's defaults
+# as there; one row per (algorithm, environment), the environment fixed by the row.
+SB3_QUICK: MappingProxyType[str, SB3Config] = MappingProxyType(
+    {"sb3-ppo": SB3Config(algorithm="sb3-ppo"), "sb3-sac": SB3Config(algorithm="sb3-sac")}
+)
+SB3_ZOO: MappingProxyType[tuple[str, str], SB3Config] = MappingProxyType({
+    ("sb3-sac", "Pendulum-v1"): SB3Config(algorithm="sb3-sac", env="Pendulum-v1", steps=20_000, learning_rate=1e-3),
+})  # fmt: skip
+
+
+def _zoo(algorithm: str, env: str | None = None) -> SB3Config:
+    env = env or SB3Config.env
+    if (algorithm, env) not in SB3_ZOO:
+        rows = ", ".join(f"{a} on {e}" for a, e in SB3_ZOO)
+        raise UsageError(
+            f"--preset zoo has no rl-baselines3-zoo row for {algorithm} on {env}; accepted: {rows}."
+        )
+    return SB3_ZOO[(algorithm, env)]
+
+
+SB3_PRESETS = Presets(
+    "SB3",
+    quick=lambda algorithm, env=None: replace(SB3_QUICK[algorithm], env=env or SB3Config.env),
+    zoo=_zoo,
+)
+# the preset names each algorithm has a row of (for `--preset`'s choices)
+PRESET_NAMES = {"sb3-ppo": ("quick",), "sb3-sac": ("quick", "zoo")}
 
 
 def task_of_env(env_id: str) -> str | None:
@@ -236,6 +276,14 @@ class SB3Result:
 RESUMABLE_CHANGES = ("steps", "eval_episodes", "torch_threads")
 
 
+def resume_differences(saved: dict[str, Any], now: dict[str, Any]) -> list[str]:
+    """The fields other than :data:`RESUMABLE_CHANGES` in which ``now`` differs from a folder's config; a field
+    the folder's ``config.json`` lacks (written before the field existed) stands for its default."""
+    from smoothpolicy.runs import same_config_except
+
+    return same_config_except(*RESUMABLE_CHANGES)({**field_defaults(SB3Config), **saved}, now)
+
+
 def make_model(cfg: SB3Config, env: Any):
     """The SmoothPPO / SmoothSAC model of ``cfg`` on ``env`` (SB3's defaults for everything else)."""
     from smoothpolicy.sb3.algorithms import SmoothPPO, SmoothSAC
@@ -248,7 +296,7 @@ def make_model(cfg: SB3Config, env: Any):
     )
     if cfg.batch_size:
         kw["batch_size"] = cfg.batch_size
-    return cls("MlpPolicy", env, smoothness=cfg.regularizer(), smoothness_coef=cfg.coef,
+    return cls("MlpPolicy", env, learning_rate=cfg.learning_rate, smoothness=cfg.regularizer(), smoothness_coef=cfg.coef,
                temporal_coef=cfg.temporal_coef, spectral_norm=cfg.spectral_norm, seed=cfg.seed, device="cpu",
                verbose=0, policy_kwargs=dict(net_arch=list(cfg.hidden)), **kw)  # fmt: skip
 
@@ -277,7 +325,13 @@ def _check_env(cfg: SB3Config):
 
 
 def train(
-    cfg: SB3Config, out_dir: str | Path, *, resume: bool = False, progress: bool = True, verbose: bool = True
+    cfg: SB3Config,
+    out_dir: str | Path,
+    *,
+    resume: bool = False,
+    progress: bool = True,
+    verbose: bool = True,
+    preset: str | None = None,
 ) -> SB3Result:
     """Train and write the run folder (see the module docstring).
 
@@ -288,12 +342,12 @@ def train(
     an ``cfg.algorithm`` run whose config equals ``cfg`` except for :data:`RESUMABLE_CHANGES`. A
     continuation from a checkpoint taken right after an episode ended is the uninterrupted run bit for bit
     (``resumed_exactly``); from mid-episode the environment starts a new episode (its state is in no SB3 file).
+    ``preset`` is recorded beside the config.
     """
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.monitor import Monitor
 
     from smoothpolicy.runio import progress_bar
-    from smoothpolicy.runs import same_config_except
     from smoothpolicy.sb3.algorithms import SmoothPPO, SmoothSAC
     from smoothpolicy.sb3.resume import (
         ResetRecorder,
@@ -307,7 +361,7 @@ def train(
     env = Monitor(recorder)
     task = task_of_env(cfg.env)
     record = {**cfg.to_json(), **({"task": task} if task else {})}
-    differ = same_config_except(*RESUMABLE_CHANGES)
+    differ = resume_differences
     state: dict[str, Any] | None = None
     if resume:  # every check before anything in the folder changes: its algorithm, config, checkpoint, steps
         try:
@@ -317,7 +371,7 @@ def train(
             raise
     # refuses a folder holding another run (or, on resume, another algorithm or config); SB3 trains on the CPU
     run = RunFolder(out_dir, cfg.algorithm, record, resume=resume, check=differ,
-                    meta={"preset": None, "device": "cpu"})  # fmt: skip
+                    meta={"preset": preset, "device": "cpu"})  # fmt: skip
     threads = torch.get_num_threads()
     torch.set_num_threads(cfg.torch_threads)
     every, ckpt_every, t0 = max(cfg.steps // 50, 1), max(cfg.steps // 20, 1), time.perf_counter()
