@@ -23,24 +23,29 @@ from smoothpolicy.runio import UsageError
 
 
 def add_run_options(
-    p: argparse.ArgumentParser, cls: type, skip: Sequence[str], presets: Sequence[str]
+    p: argparse.ArgumentParser,
+    cls: type,
+    skip: Sequence[str],
+    presets: Sequence[str],
+    nested: Sequence[str] = (),
+    *,
+    preset_help: str = "quick (a 2-core laptop) or paper",
+    resume_help: str = "continue the run in --out from its checkpoint",
 ) -> None:
     from smoothpolicy.config import add_options
 
     p.add_argument("--out", required=True, help="run folder to write (or to continue with --resume)")
     if presets:
-        p.add_argument(
-            "--preset", default="quick", choices=list(presets), help="quick (a 2-core laptop) or paper"
-        )
-        p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+        p.add_argument("--preset", default="quick", choices=list(presets), help=preset_help)
+        p.add_argument("--resume", action="store_true", help=resume_help)
     add_no_progress(p)
-    add_options(p, cls, skip=skip)
+    add_options(p, cls, skip=skip, nested=nested)
 
 
-def _overrides(args: argparse.Namespace, **aliases: str) -> dict[str, str]:
+def _overrides(args: argparse.Namespace) -> dict[str, str]:
     from smoothpolicy.config import overrides_from_args
 
-    return overrides_from_args(args, aliases)
+    return overrides_from_args(args)
 
 
 def add_expert(sub: argparse._SubParsersAction) -> None:
@@ -110,6 +115,12 @@ def _cmd_demos(args: argparse.Namespace) -> int:
     return call(run_demos, args)
 
 
+# the generator's fields `train gail|spacil` names with options of their own (generated from TRPOConfig, so
+# typed, validated and documented as every other option; `--set trpo.FIELD=VALUE` reaches the rest): the
+# spellings of the scripts, docs and reproduce steps (`--seed 0 --iterations 100 --batch-size 5000`)
+IMITATION_TRPO_OPTIONS = ("trpo.seed", "trpo.iterations", "trpo.batch_size")
+
+
 def _add_train_imitation(tsub: argparse._SubParsersAction, name: str) -> None:
     from smoothpolicy.algorithms.gail import PRESETS, GAILConfig
 
@@ -118,19 +129,18 @@ def _add_train_imitation(tsub: argparse._SubParsersAction, name: str) -> None:
     p = add_parser(tsub, name, "SPaCIL: GAIL + policy and cost smoothness" if smooth else "GAIL with a TRPO generator",
                 f"Imitate demonstrations with {what}. Writes a run folder; policy.pt is the best policy on a "
                 "separate evaluation environment and eval-final.json its return over 100 episodes and J over "
-                "150 trajectories. TRPO fields: --set trpo.FIELD=VALUE.")  # fmt: skip
+                "150 trajectories. --seed, --iterations and --batch-size are the generator's trpo.seed, "
+                "trpo.iterations and trpo.batch_size; any other TRPO field: --set trpo.FIELD=VALUE.")  # fmt: skip
     p.add_argument("--env", required=True, help="Gymnasium id, e.g. Hopper-v5")
-    p.add_argument("--seed", type=int, default=0, help="seed (trpo.seed)")
-    p.add_argument("--iterations", type=int, default=None, help="trpo.iterations (default: the preset's)")
-    p.add_argument("--batch-size", type=int, default=None, help="trpo.batch_size (default: the preset's)")
-    add_run_options(p, GAILConfig, () if smooth else ("lambda1", "lambda2"), PRESETS)
+    add_run_options(
+        p, GAILConfig, () if smooth else ("lambda1", "lambda2"), PRESETS, nested=IMITATION_TRPO_OPTIONS
+    )
     p.set_defaults(func=_cmd_train_imitation, config=imitation_config, smooth=smooth)
 
 
 def imitation_config(args: argparse.Namespace):
-    overrides = _overrides(args, iterations="trpo.iterations", batch_size="trpo.batch_size")
     return imitation_config_of(
-        "spacil" if args.smooth else "gail", args.env, args.preset, args.seed, overrides
+        "spacil" if args.smooth else "gail", args.env, args.preset, 0, _overrides(args)
     )
 
 
@@ -230,54 +240,60 @@ def _cmd_train_veronica(args: argparse.Namespace) -> int:
 
 
 def _add_train_ppo(tsub: argparse._SubParsersAction, name: str) -> None:
-    from smoothpolicy.algorithms.ppo import PPOConfig
+    from smoothpolicy.algorithms.ppo import PPO_PRESETS, PPOConfig
 
     p = add_parser(tsub, name, "PPO baseline (Stable-Baselines3) on the task's Gymnasium environment",
                 "Train Stable-Baselines3 PPO on smoothpolicy/<Task>-v0 (reward = -step cost, horizon T) and write a "
-                "run folder (config.json, metrics.jsonl, policy.pt as a smoothpolicy policy, sb3_model.zip) that "
-                "evaluate and compare accept. --match-samples RUN sets --steps to that run's num_trajectories x T x "
-                "ADMM iterations run (VERONICA Fig. 5 at equal sample count).",
+                "run folder (config.json, metrics.jsonl, checkpoint.pt at every rollout boundary, policy.pt as a "
+                "smoothpolicy policy, sb3_model.zip) that evaluate and compare accept. --preset quick is PPOConfig's "
+                "defaults, paper the 3e6 steps of VERONICA Fig. 5. --match-samples RUN sets --steps to that run's "
+                "num_trajectories x T x ADMM iterations run (VERONICA Fig. 5 at equal sample count).",
                 "examples:\n  smoothpolicy train ppo --task kuka3-reach --steps 200000 --out runs/kuka3-ppo\n"
+                "  smoothpolicy train ppo --task kuka3-reach --steps 200000 --out runs/kuka3-ppo --resume"
+                "   # continue a killed run\n"
                 "  smoothpolicy train ppo --match-samples runs/kuka3-sar --out runs/kuka3-ppo")  # fmt: skip
     p.add_argument(
         "--match-samples", default=None, metavar="RUN", help="set --steps from a VERONICA/BC run folder"
     )
-    add_run_options(p, PPOConfig, ("algorithm", "matched_run"), ())
+    add_run_options(p, PPOConfig, ("algorithm", "matched_run"), PPO_PRESETS.names)
     p.set_defaults(func=_cmd_train_ppo, config=ppo_config)
 
 
 def ppo_config(args: argparse.Namespace):
-    return ppo_config_of(args.match_samples, _overrides(args))
+    return ppo_config_of(args.match_samples, _overrides(args), preset=args.preset)
 
 
-def ppo_config_of(match_samples: str | None = None, overrides: Mapping[str, str] | None = None, log=log):
-    """``train ppo``: ``PPOConfig()`` with ``overrides``; ``match_samples`` takes task and steps from that run."""
+def ppo_config_of(match_samples: str | None = None, overrides: Mapping[str, str] | None = None, log=log,
+                  preset: str = "quick"):  # fmt: skip
+    """``train ppo``: the ``preset`` (``ppo.PPO_PRESETS``) with ``overrides``; ``match_samples`` takes task and
+    steps from that run."""
     from smoothpolicy.algorithms.ppo import config_from
 
-    return config_from(dict(overrides or {}), match_samples, log=log)
+    return config_from(dict(overrides or {}), match_samples, log=log, preset=preset)
 
 
 def _cmd_train_ppo(args: argparse.Namespace) -> int:
-    return run_train_ppo(ppo_config(args), args.out, progress=not args.no_progress)
+    return run_train_ppo(ppo_config(args), args.out, preset=args.preset, resume=args.resume,
+                         progress=not args.no_progress)  # fmt: skip
 
 
-def run_train_ppo(cfg, out: str, *, progress: bool = True) -> int:
+def run_train_ppo(
+    cfg, out: str, *, preset: str | None = None, resume: bool = False, progress: bool = True
+) -> int:
     from smoothpolicy.algorithms import ppo
 
-    result = ppo.train(cfg, out, progress=progress)
+    result = ppo.train(cfg, out, resume=resume, progress=progress, preset=preset)
     print(f"policy:  {result.out_dir / 'policy.pt'}  (SB3 model: {result.out_dir / 'sb3_model.zip'})")
     if result.interrupted:
-        print(
-            f"interrupted after {result.timesteps} steps; the policy of the last update is saved.",
-            file=sys.stderr,
-        )
+        print(f"interrupted after {result.timesteps} steps; the policy of the last update is saved; continue "
+              "from the last rollout boundary with --resume.", file=sys.stderr)  # fmt: skip
         return 130
     return 0
 
 
 # `smoothpolicy train sb3-ppo|sb3-sac`: SB3 with a smoothness term on the actor (smoothpolicy.sb3, docs/SB3.md)
 def _add_train_sb3(tsub: argparse._SubParsersAction, name: str) -> None:
-    from smoothpolicy.sb3.run import SB3Config
+    from smoothpolicy.sb3.run import PRESET_NAMES, SB3Config
 
     algo = "PPO" if name == "sb3-ppo" else "SAC"
     p = tsub.add_parser(
@@ -289,34 +305,42 @@ def _add_train_sb3(tsub: argparse._SubParsersAction, name: str) -> None:
         "policy.pt, sb3_model.zip) that load_policy and export accept, and evaluate for a smoothpolicy task env.",
         epilog=f"examples:\n  smoothpolicy train {name} --env Pendulum-v1 --reg lcp --coef 0.1 --steps 20000 "
         f"--out runs/pendulum-{name}-lcp\n  smoothpolicy train {name} --env Pendulum-v1 --reg lcp --coef 0.1 --steps "
-        f"40000 --out runs/pendulum-{name}-lcp --resume   # continue to 40000 steps in all",
+        f"40000 --out runs/pendulum-{name}-lcp --resume   # continue to 40000 steps in all"
+        + ("\n  smoothpolicy train sb3-sac --preset zoo --reg lcp --coef 0.1 --out runs/pendulum-sac-zoo-lcp"
+           "   # rl-baselines3-zoo's Pendulum-v1 row" if name == "sb3-sac" else ""),
     )  # fmt: skip
-    add_run_options(p, SB3Config, ("algorithm",), ())
-    p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint up to "
-                   "--steps in all (the other options as the run's)")  # fmt: skip
+    zoo = " or zoo (rl-baselines3-zoo's tuned row: Pendulum-v1)" if "zoo" in PRESET_NAMES[name] else ""
+    add_run_options(p, SB3Config, ("algorithm",), PRESET_NAMES[name], preset_help=f"quick (SB3's defaults){zoo}",
+                    resume_help="continue the run in --out from its checkpoint up to --steps in all (the other "
+                    "options as the run's)")  # fmt: skip
     p.set_defaults(func=_cmd_train_sb3, config=sb3_config, algorithm_name=name)
 
 
 def sb3_config(args: argparse.Namespace):
-    return sb3_config_of(args.algorithm_name, _overrides(args))
+    return sb3_config_of(args.algorithm_name, _overrides(args), preset=args.preset)
 
 
-def sb3_config_of(algorithm: str, overrides: Mapping[str, str] | None = None):
-    """``train sb3-ppo|sb3-sac``: ``SB3Config(algorithm)`` with ``overrides``."""
+def sb3_config_of(algorithm: str, overrides: Mapping[str, str] | None = None, preset: str = "quick"):
+    """``train sb3-ppo|sb3-sac``: the ``preset``'s row (``sb3.run.SB3_PRESETS``) for the algorithm and the
+    environment asked for, with ``overrides``."""
     from smoothpolicy.config import apply_overrides
-    from smoothpolicy.sb3.run import SB3Config
+    from smoothpolicy.sb3.run import SB3_PRESETS
 
-    return apply_overrides(SB3Config(algorithm=algorithm), overrides or {})
+    overrides = dict(overrides or {})
+    return apply_overrides(SB3_PRESETS(preset, algorithm=algorithm, env=overrides.get("env")), overrides)
 
 
 def _cmd_train_sb3(args: argparse.Namespace) -> int:
-    return run_train_sb3(sb3_config(args), args.out, resume=args.resume, progress=not args.no_progress)
+    return run_train_sb3(sb3_config(args), args.out, preset=args.preset, resume=args.resume,
+                         progress=not args.no_progress)  # fmt: skip
 
 
-def run_train_sb3(cfg, out: str, *, resume: bool = False, progress: bool = True) -> int:
+def run_train_sb3(
+    cfg, out: str, *, preset: str | None = None, resume: bool = False, progress: bool = True
+) -> int:
     from smoothpolicy.sb3.run import train
 
-    result = train(cfg, out, resume=resume, progress=progress)
+    result = train(cfg, out, resume=resume, progress=progress, preset=preset)
     print(f"policy:  {result.out_dir / 'policy.pt'}  (SB3 model: {result.out_dir / 'sb3_model.zip'})")
     if result.interrupted:
         print(f"interrupted after {result.timesteps} steps; continue with --resume.", file=sys.stderr)
