@@ -81,14 +81,23 @@ def _cmd_trajopt(args: argparse.Namespace) -> None:
 def _add_perturb_check(sub: argparse._SubParsersAction) -> None:
     p = add_parser(sub, "perturb-check", "validate J: return and J with noise on the policy's parameters",
                 "SPaCIL §6.2 / Table 4: add N(0, std²) noise to the policy's parameters and report the "
-                "mean-action return and J (Eq. 17) per noise level; writes RUN/eval-perturb.json (eval-val-perturb.json with --split val).")  # fmt: skip
+                "mean-action return and J (Eq. 17) per noise level; writes RUN/eval-perturb.json (eval-val-perturb.json with --split val). "
+                "--noise-scale relative scales each tensor's noise to its RMS instead, the test of J that "
+                "large equal-std noise (which saturates the tanh units) cannot be.")  # fmt: skip
     p.add_argument("run", help="run folder with policy.pt")
-    p.add_argument("--noise", default="0.001,0.01,0.05,0.1", help="comma-separated noise standard deviations")
+    p.add_argument("--noise", default="0.001,0.01,0.05,0.1",
+                   help="comma-separated noise levels: standard deviations (absolute), or ratios to each "
+                        "tensor's RMS (--noise-scale relative)")  # fmt: skip
     p.add_argument("--episodes", type=int, default=20, help="episodes per level for the return")
     p.add_argument("--j-trajectories", type=int, default=20, help="trajectories per level for J")
     p.add_argument("--seed", type=int, default=0, help="seed of the parameter noise")
     p.add_argument("--split", default="test",
                    help="episode resets: test (reported numbers, resets 2e6+k) or val (tuning, 3e6+k)")  # fmt: skip
+    p.add_argument("--noise-scale", default="absolute",
+                   help="absolute: each --noise level is the std of every parameter (the paper's Table 4; "
+                        "RUN/eval-perturb.json); relative: the std of each weight/bias tensor W is level x "
+                        "RMS(W) = level x ||W||_F / sqrt(numel W), all-zero tensors left unperturbed "
+                        "(RUN/eval-perturb-relative.json)")  # fmt: skip
     add_no_progress(p)
     p.set_defaults(func=_cmd_perturb_check)
 

@@ -145,6 +145,24 @@ def test_cli_expert_demos_perturb_check(tmp_path, capsys, monkeypatch):
     assert "--split 'train' is not an evaluation split; accepted: val, test." in capsys.readouterr().err
     assert json.loads((out / "eval-val-perturb.json").read_text()) == val  # nothing overwritten
     assert json.loads((out / "eval-perturb.json").read_text()) == record
+    assert record["noise_scale"] == "absolute"
+    # noise relative to each tensor's RMS: its own file and header; the absolute files are kept
+    assert main([*argv, "--noise-scale", "relative", "--no-progress"]) == 0
+    assert "noise/RMS" in capsys.readouterr().out
+    rel = json.loads((out / "eval-perturb-relative.json").read_text())
+    assert rel["noise_scale"] == "relative" and rel["split"] == "test" and len(rel["rows"]) == 2
+    assert rel["rows"][0]["J"] == rows[0]["J"]  # level 0: the same policy on the same states
+    assert set(rel["rows"][1]["param_noise_std"]) == {
+        "net.0.weight",
+        "net.0.bias",
+        "net.2.weight",
+        "net.2.bias",
+    }
+    assert json.loads((out / "eval-perturb.json").read_text()) == record
+    assert main([*argv, "--noise-scale", "layer", "--no-progress"]) == 2
+    assert (
+        "--noise-scale 'layer' is not a noise scale; accepted: absolute, relative." in capsys.readouterr().err
+    )
     # the Minari export (optional extra `minari`, installed by the test extra): the dataset holds the
     # recorded observations and actions; without the package the option exits 2
     from smoothpolicy.algorithms.experts import minari_available

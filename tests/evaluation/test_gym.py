@@ -147,3 +147,142 @@ def test_protocol_smoothness_summary_takes_the_space():
     assert normalized == pytest.approx(_smax(A), rel=1e-4)
     with pytest.raises(ValueError, match="space must be one of raw, normalized"):
         SmoothnessSettings(space="whitened")
+
+
+# --- parameter noise: absolute (the paper's) and relative to each tensor's RMS ---------------------------
+def _old_perturb_parameters(policy, std, generator):
+    """The perturbation as it was before ``noise_scale`` existed (the reference of the absolute mode)."""
+    import copy
+
+    noisy = copy.deepcopy(policy)
+    with torch.no_grad():
+        for p in noisy.net.mean_net.parameters():
+            p.add_(torch.randn(p.shape, generator=generator) * float(std))
+    return noisy
+
+
+def _rms(t: torch.Tensor) -> float:
+    return float(torch.linalg.vector_norm(t.detach().double())) / np.sqrt(t.numel())
+
+
+def _hand_made_policy():
+    """50 -> 200 -> 3, with a first weight of RMS 0.3, an all-zero first bias and an output weight of RMS 2."""
+    policy = make_policy("gaussian_mlp", 50, 3, (200,), generator_seed=0)
+    g = torch.Generator().manual_seed(1)
+    w0, b0, w1, b1 = policy.net.mean_net.parameters()
+    with torch.no_grad():
+        w0.copy_(torch.randn(w0.shape, generator=g))
+        w0.mul_(0.3 / _rms(w0))
+        b0.zero_()
+        w1.copy_(torch.randn(w1.shape, generator=g))
+        w1.mul_(2.0 / _rms(w1))
+        b1.copy_(torch.tensor([1.0, -2.0, 0.5]))
+    return policy
+
+
+def _assert_std(delta: torch.Tensor, sigma: float):
+    """``delta`` looks like ``N(0, sigma²)`` i.i.d.: its sample std within 5 standard errors
+    (σ / sqrt(2n), the normal sample std's) of ``sigma``, its mean within 5 · σ / sqrt(n) of 0."""
+    d = delta.double().flatten()
+    n = d.numel()
+    assert abs(float(d.std()) - sigma) < 5 * sigma / np.sqrt(2 * n)
+    assert abs(float(d.mean())) < 5 * sigma / np.sqrt(n)
+
+
+def test_relative_noise_has_each_tensors_rms_times_the_level_as_std():
+    from smoothpolicy.evaluation import parameter_noise_stds, perturb_parameters
+
+    policy = _hand_made_policy()
+    before = [p.detach().clone() for p in policy.net.mean_net.parameters()]
+    level = 0.1
+    noisy = perturb_parameters(policy, level, torch.Generator().manual_seed(7), "relative")
+    delta = [q.detach() - p for q, p in zip(noisy.net.mean_net.parameters(), before)]
+    _assert_std(delta[0], level * 0.3)  # 10,000 entries of the 50 -> 200 weight
+    assert torch.count_nonzero(delta[1]) == 0  # the all-zero bias stays exactly zero
+    _assert_std(delta[2], level * 2.0)  # 600 entries of the output weight
+    assert torch.count_nonzero(delta[3]) == 3  # a non-zero bias is perturbed
+    stds = parameter_noise_stds(policy, level, "relative")
+    assert list(stds) == ["net.0.weight", "net.0.bias", "net.2.weight", "net.2.bias"]
+    assert stds["net.0.weight"] == pytest.approx(0.03) and stds["net.0.bias"] == 0.0
+    assert stds["net.2.bias"] == pytest.approx(level * np.sqrt((1 + 4 + 0.25) / 3))
+    # the same standard normals as the absolute mode, rescaled tensor by tensor
+    unit = perturb_parameters(policy, 1.0, torch.Generator().manual_seed(7), "absolute")
+    for q, u, p, name in zip(noisy.net.mean_net.parameters(), unit.net.mean_net.parameters(), before, stds):
+        torch.testing.assert_close(q - p, (u - p) * stds[name], rtol=1e-5, atol=1e-7)
+    # the absolute mode puts the same std on every tensor, whatever its size
+    absolute = perturb_parameters(policy, level, torch.Generator().manual_seed(7))
+    _assert_std(absolute.net.mean_net.net[0].weight.detach() - before[0], level)
+    _assert_std(absolute.net.mean_net.net[2].weight.detach() - before[2], level)
+    assert torch.equal(noisy.net.log_std, policy.net.log_std)
+    assert torch.equal(noisy.normalizer.mean, policy.normalizer.mean)
+    with pytest.raises(ValueError, match="--noise-scale 'layer' is not a noise scale; accepted: absolute"):
+        perturb_parameters(policy, level, torch.Generator(), "layer")
+
+
+def test_absolute_noise_is_bit_for_bit_the_perturbation_of_before(tmp_path):
+    from smoothpolicy.evaluation import perturb_parameters
+
+    policy = _hand_made_policy()
+    for std in (0.001, 0.1):
+        old = _old_perturb_parameters(policy, std, torch.Generator().manual_seed(3))
+        for new in (
+            perturb_parameters(policy, std, torch.Generator().manual_seed(3)),
+            perturb_parameters(policy, std, torch.Generator().manual_seed(3), "absolute"),
+        ):
+            for a, b in zip(old.state_dict().values(), new.state_dict().values(), strict=True):
+                assert torch.equal(a, b)
+    # perturb-check's rows: those of the old perturbation evaluated the same way; its own file name
+    small = make_policy("gaussian_mlp", 4, 1, (8,), generator_seed=3)
+    kw = dict(env_id=ENV, eps=0.01, j_steps=2, step_size=0.02, episodes=2, j_trajectories=1)
+    rows = perturb_check(tmp_path, [0.05], policy=small, seed=4, progress=False, **kw)
+    rec = json.loads((tmp_path / "eval-perturb.json").read_text())
+    assert rec["noise_scale"] == "absolute" and "zero_tensors" not in rec and rec["rows"] == rows
+    kw.pop("env_id")
+    for row, noisy in zip(
+        rows, (small, _old_perturb_parameters(small, 0.05, torch.Generator().manual_seed(4)))
+    ):
+        ref = evaluate_gym_policy(noisy, ENV, seed=gym_episode_seed("test"), progress=False, **kw)
+        assert row == {"noise_std": row["noise_std"], **ref}
+    rel = perturb_check(tmp_path, [0.05], policy=small, seed=4, progress=False, noise_scale="relative",
+                        env_id=ENV, **kw)  # fmt: skip
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["eval-perturb-relative.json", "eval-perturb.json"]
+    rrec = json.loads((tmp_path / "eval-perturb-relative.json").read_text())
+    assert rrec["noise_scale"] == "relative" and rrec["zero_tensors"].startswith("unperturbed")
+    assert rrec["rows"] == rel and rel[0]["param_noise_std"]["net.0.weight"] == 0.0  # level 0
+    assert rel[1]["param_noise_std"]["net.0.weight"] == pytest.approx(
+        0.05 * _rms(small.net.mean_net.net[0].weight)
+    )
+    assert rel[0]["return_mean"] == rows[0]["return_mean"] and rel[1]["J"] != rows[1]["J"]
+
+
+def test_j_of_a_noisy_linear_policy_matches_the_closed_form():
+    """A linear policy with one action: J (normalized space) is ``||a||``, ``a`` the weight row in the
+    network's input, whatever the bias. Under relative noise ``a' = a + r · RMS(a) · z`` with ``z`` the
+    generator's standard normals, so J of each noisy copy is ``||a'||`` and ``E[J²] = ||a||² (1 + r²)`` for
+    any scale of ``a``; under absolute noise ``E[J²] = ||a||² + d σ²``."""
+    from smoothpolicy.evaluation import perturb_parameters
+
+    d, r, sigma = 64, 0.5, 0.1
+    policy = make_policy("gaussian_mlp", d, 1, (), generator_seed=0)
+    (lin,) = [m for m in policy.net.mean_net.modules() if isinstance(m, torch.nn.Linear)]
+    with torch.no_grad():
+        lin.weight.copy_(torch.randn(1, d, generator=torch.Generator().manual_seed(5)) * 0.7)
+        lin.bias.fill_(0.3)
+    a = lin.weight.detach().double().numpy()[0]
+    x = np.random.default_rng(0).normal(size=(6, d)).astype(np.float32)
+    kw = dict(eps=0.01, steps=30, step_size=5.0)
+    for seed in range(3):  # each draw: J measured by PGD on the noisy policy = ||a'|| in closed form
+        noisy = perturb_parameters(policy, r, torch.Generator().manual_seed(seed), "relative")
+        z = torch.randn(1, d, generator=torch.Generator().manual_seed(seed)).double().numpy()[0]
+        j = measure_j(noisy, x, generator=torch.Generator().manual_seed(0), **kw)
+        assert j == pytest.approx(np.linalg.norm(a + r * _rms(lin.weight) * z), rel=1e-4)
+    m = 2000  # the mean over draws against the expectation, 5 standard errors
+    for scale, want in (("relative", (a @ a) * (1 + r**2)), ("absolute", a @ a + d * sigma**2)):
+        level = r if scale == "relative" else sigma
+        j2 = []
+        for seed in range(m):
+            w = perturb_parameters(policy, level, torch.Generator().manual_seed(seed), scale).net.mean_net
+            j2.append(float(torch.linalg.vector_norm(w.net[0].weight.detach().double())) ** 2)
+        s = level * (_rms(lin.weight) if scale == "relative" else 1.0)
+        se = np.sqrt((4 * s**2 * (a @ a) + 2 * d * s**4) / m)  # Var ||a + s z||² = 4 s² ||a||² + 2 d s⁴
+        assert abs(np.mean(j2) - want) < 5 * se

@@ -159,16 +159,19 @@ def perturb_check(
     seed: int = 0,
     split: str = "test",
     progress: bool = True,
+    noise_scale: str = "absolute",
 ) -> list[dict[str, Any]]:
     """Return and J of the run's policy under parameter noise (:func:`smoothpolicy.evaluation.gym.perturb_check`,
-    with GAIL's J settings) on ``split``'s episodes; writes ``eval-perturb.json`` (``eval-<split>-perturb.json`` off the test split) in the run folder."""
+    with GAIL's J settings) on ``split``'s episodes; ``noise_scale`` ``absolute`` (the paper's std) or
+    ``relative`` (std per tensor = level × the tensor's RMS). Writes ``eval-perturb.json`` (``absolute``) or
+    ``eval-perturb-relative.json`` (``eval-<split>-…`` off the test split) in the run folder."""
     from smoothpolicy.algorithms.gail import GAILConfig
     from smoothpolicy.evaluation.gym import perturb_check as check
 
     cfg = GAILConfig()
     return check(run_dir, noise_levels, policy=load_run_policy(run_dir), env_id=run_env_id(run_dir), eps=cfg.eps,
                  j_steps=cfg.j_steps, step_size=cfg.pgd_step, episodes=episodes, j_trajectories=j_trajectories,
-                 seed=seed, split=split, progress=progress)  # fmt: skip
+                 seed=seed, split=split, progress=progress, noise_scale=noise_scale)  # fmt: skip
 
 
 def demos_command(expert: str | Path, out: str | Path, *, episodes: int | None = None, seed: int = 0,
@@ -192,9 +195,12 @@ def demos_command(expert: str | Path, out: str | Path, *, episodes: int | None =
 
 
 def perturb_check_command(run: str | Path, noise: str, *, episodes: int = 20, j_trajectories: int = 20,
-                          seed: int = 0, split: str = "test", progress: bool = True) -> str:  # fmt: skip
-    """``smoothpolicy perturb-check``: ``noise`` is comma-separated standard deviations; every argument and
-    the run folder's writability are checked first. Returns the table of return and J per level."""
+                          seed: int = 0, split: str = "test", progress: bool = True,
+                          noise_scale: str = "absolute") -> str:  # fmt: skip
+    """``smoothpolicy perturb-check``: ``noise`` is comma-separated noise levels (standard deviations, or with
+    ``noise_scale="relative"`` ratios to each tensor's RMS); every argument and the run folder's
+    writability are checked first. Returns the table of return and J per level."""
+    from smoothpolicy.evaluation.gym import check_noise_scale
     from smoothpolicy.evaluation.splits import check_split
     from smoothpolicy.runio import ensure_writable_dir
 
@@ -202,11 +208,12 @@ def perturb_check_command(run: str | Path, noise: str, *, episodes: int = 20, j_
         levels = [float(v) for v in noise.split(",") if v.strip()]
     except ValueError as exc:
         raise UsageError(f"--noise {noise!r} must be comma-separated numbers, e.g. 0.001,0.01.") from exc
-    if not levels or any(v < 0 for v in levels):
-        raise UsageError(f"--noise {noise!r} must list non-negative standard deviations.")
+    if not levels or any(not (v >= 0 and math.isfinite(v)) for v in levels):
+        raise UsageError(f"--noise {noise!r} must list non-negative finite noise levels.")
     if episodes < 1 or j_trajectories < 1:
         raise UsageError("--episodes and --j-trajectories must be positive integers.")
     check_split(split)
+    check_noise_scale(noise_scale)
     if seed < 0:
         raise UsageError(f"--seed {seed} must be an integer >= 0.")
     if not Path(run).is_dir():  # checked before anything is written: a typo must not leave an empty folder
@@ -214,9 +221,13 @@ def perturb_check_command(run: str | Path, noise: str, *, episodes: int = 20, j_
                          "`train gail|spacil` run.")  # fmt: skip
     ensure_writable_dir(run, "run folder")
     rows = perturb_check(run, levels, episodes=episodes, j_trajectories=j_trajectories, seed=seed,
-                         split=split, progress=progress)  # fmt: skip
+                         split=split, progress=progress, noise_scale=noise_scale)  # fmt: skip
     lines = [f"{split} split; J in normalized (per-dimension-std) units, J_raw in raw observation units"]
-    lines += [f"{'noise std':>10} {'return':>18} {'J':>12} {'J_raw':>12}"]
+    head = "noise std"
+    if noise_scale == "relative":
+        lines[0] += "; relative noise: std of each tensor = level × its RMS (all-zero tensors unperturbed)"
+        head = "noise/RMS"
+    lines += [f"{head:>10} {'return':>18} {'J':>12} {'J_raw':>12}"]
     lines += [
         f"{r['noise_std']:>10g} {r['return_mean']:>10.2f} ± {r['return_std']:<7.2f} {r['J']:>12.4g}"
         f" {r['J_raw']:>12.4g}"

@@ -22,7 +22,16 @@ from smoothpolicy.evaluation.compare import (
     paired_table,
 )
 from smoothpolicy.evaluation.failure import FailureRule, failure_rule
-from smoothpolicy.evaluation.gym import evaluate_gym_policy, measure_j, perturb_check, perturb_parameters
+from smoothpolicy.evaluation.gym import (
+    NOISE_SCALES,
+    check_noise_scale,
+    evaluate_gym_policy,
+    measure_j,
+    parameter_noise_stds,
+    perturb_check,
+    perturb_file_name,
+    perturb_parameters,
+)
 from smoothpolicy.evaluation.model_check import evaluate_on_model
 from smoothpolicy.evaluation.protocol import (
     DEFAULT_DISTURBANCES,
@@ -70,6 +79,7 @@ __all__ = [
     "DEFAULT_DISTURBANCES",
     "DEFAULT_SPLIT",
     "MODES",
+    "NOISE_SCALES",
     "PAIRED_STATISTICS",
     "SPLITS",
     "FailureRule",
@@ -80,6 +90,7 @@ __all__ = [
     "baseline_file_name",
     "bootstrap_ci",
     "cached_baseline",
+    "check_noise_scale",
     "check_paired",
     "check_split",
     "ci_summary",
@@ -107,7 +118,9 @@ __all__ = [
     "numpy_controller",
     "paired_difference",
     "paired_table",
+    "parameter_noise_stds",
     "perturb_check",
+    "perturb_file_name",
     "perturb_parameters",
     "read_evaluation",
     "same_starts",

@@ -11,11 +11,16 @@ J is reported in two spaces of the ε-ball (docs/SMOOTHNESS.md, "The space of J"
 i.e. the network's input space; the only J before the option existed) and ``J_raw`` in raw observation
 units. ``states=`` scores both on a common state set (e.g. the expert's), so a policy that falls early is
 not scored on easier states.
+
+The parameter-noise check perturbs the mean network with noise of one std on every parameter (``absolute``,
+the paper's) or of ``level × RMS`` per tensor (``relative``: the same noise-to-weight ratio in every layer,
+so J is tested without the equal std saturating the tanh units of wide layers; :func:`perturb_parameters`).
 """
 
 from __future__ import annotations
 
 import copy
+import math
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +29,7 @@ import torch
 
 from smoothpolicy.evaluation.splits import DEFAULT_SPLIT, GYM_J_OFFSET, check_split, gym_episode_seed
 from smoothpolicy.policies import ControlPolicy, GaussianMLP
-from smoothpolicy.runio import atomic_write_json
+from smoothpolicy.runio import UsageError, atomic_write_json
 from smoothpolicy.runs import eval_file_name
 
 DEFAULT_J_SPACE = "normalized"
@@ -139,13 +144,62 @@ def evaluate_gym_policy(
     return out
 
 
-def perturb_parameters(policy: ControlPolicy, std: float, generator: torch.Generator) -> ControlPolicy:
-    """A copy of ``policy`` with ``N(0, std²)`` noise added to every parameter of its mean network
-    (SPaCIL §6.2); the log-std and the normalizer are unchanged."""
+NOISE_SCALES = ("absolute", "relative")
+DEFAULT_NOISE_SCALE = "absolute"
+# What ``relative`` does with a tensor whose RMS is 0 (an all-zero bias): its std is noise × 0 = 0, so it is
+# left exactly as it is (its normal draws are still taken, so the other tensors' noise does not depend on it).
+ZERO_TENSOR_RULE = "unperturbed (relative std = noise × RMS = 0)"
+
+
+def check_noise_scale(noise_scale: str) -> str:
+    """``noise_scale`` itself if it is one of :data:`NOISE_SCALES`.
+
+    Raises:
+        UsageError: one sentence naming the value and the accepted ones.
+    """
+    if noise_scale not in NOISE_SCALES:
+        raise UsageError(f"--noise-scale {noise_scale!r} is not a noise scale; accepted: absolute, relative.")
+    return noise_scale
+
+
+def parameter_noise_stds(
+    policy: ControlPolicy, noise: float, noise_scale: str = DEFAULT_NOISE_SCALE
+) -> dict[str, float]:
+    """The standard deviation of the noise :func:`perturb_parameters` adds to each tensor of the mean
+    network, by parameter name: ``noise`` for every tensor (``absolute``), or ``noise · RMS(W)`` with
+    ``RMS(W) = ||W||_F / sqrt(numel W)`` (``relative``; an all-zero tensor gets 0, :data:`ZERO_TENSOR_RULE`)."""
+    check_noise_scale(noise_scale)
+    out = {}
+    with torch.no_grad():
+        for name, p in policy.net.mean_net.named_parameters():
+            if noise_scale == "absolute":
+                out[name] = float(noise)
+            else:
+                rms = float(torch.linalg.vector_norm(p.detach().double())) / math.sqrt(p.numel())
+                out[name] = float(noise) * rms
+    return out
+
+
+def perturb_parameters(
+    policy: ControlPolicy, std: float, generator: torch.Generator, noise_scale: str = DEFAULT_NOISE_SCALE
+) -> ControlPolicy:
+    """A copy of ``policy`` with Gaussian noise added to every parameter of its mean network (SPaCIL §6.2);
+    the log-std and the normalizer are unchanged.
+
+    ``noise_scale``: ``absolute`` (the paper's, the default): ``N(0, std²)`` on every parameter;
+    ``relative``: tensor ``W`` gets ``N(0, (std · RMS(W))²)``, ``RMS(W) = ||W||_F / sqrt(numel W)`` of the
+    unperturbed tensor, so ``std`` is the noise-to-weight ratio of every layer (an all-zero tensor, e.g. an
+    untrained bias, is left unchanged). Both draw the same standard normals from ``generator`` in the same
+    order, so at one seed the relative noise of a tensor is its absolute noise (``std`` 1) times ``std · RMS``.
+    """
+    stds = parameter_noise_stds(policy, std, noise_scale)
     noisy = copy.deepcopy(policy)
     with torch.no_grad():
-        for p in noisy.net.mean_net.parameters():
-            p.add_(torch.randn(p.shape, generator=generator) * float(std))
+        for name, p in noisy.net.mean_net.named_parameters():
+            if noise_scale == "absolute":  # exactly the computation of before the option (bit for bit)
+                p.add_(torch.randn(p.shape, generator=generator) * float(std))
+            else:
+                p.add_(torch.randn(p.shape, generator=generator) * stds[name])
     return noisy
 
 
@@ -164,28 +218,68 @@ def perturb_check(
     split: str = DEFAULT_SPLIT,
     progress: bool = True,
     states: np.ndarray | None = None,
+    noise_scale: str = DEFAULT_NOISE_SCALE,
 ) -> list[dict[str, Any]]:
-    """Return and J of ``policy`` with Gaussian noise of each standard deviation in ``noise_levels`` added
-    to its parameters (0 is always included first); writes ``RUN/eval-perturb.json`` (``RUN/eval-<split>-perturb.json`` for a split other than test).
+    """Return and J of ``policy`` with Gaussian noise of each level in ``noise_levels`` added to its
+    parameters (0 is always included first); writes ``RUN/eval-perturb.json`` (``absolute``) or
+    ``RUN/eval-perturb-relative.json`` (``relative``), ``eval-<split>-…`` for a split other than test.
+
+    ``noise_scale`` (:func:`perturb_parameters`): ``absolute``, a level is the noise std of every parameter
+    (SPaCIL Table 4); ``relative``, a level is the ratio of each tensor's noise std to its RMS, so a wide
+    layer is not pushed into tanh saturation by the same std that barely moves a narrow one. The record
+    holds ``noise_scale`` and, for ``relative``, each row's per-tensor std (``param_noise_std``) and the
+    rule for all-zero tensors (``zero_tensors``).
 
     ``seed`` seeds the parameter noise; the episodes and J trajectories are those of ``split``
     (:func:`~smoothpolicy.evaluation.gym_episode_seed`), the same for every level. ``states``: score J on
     this common state set instead (see :func:`evaluate_gym_policy`).
     """
+    check_noise_scale(noise_scale)
     base = gym_episode_seed(check_split(split))
     levels = [0.0] + [float(v) for v in noise_levels if float(v) != 0.0]
     rows = []
     for level in levels:
         gen = torch.Generator().manual_seed(seed)
-        noisy = perturb_parameters(policy, level, gen) if level > 0 else policy
+        noisy = perturb_parameters(policy, level, gen, noise_scale) if level > 0 else policy
         res = evaluate_gym_policy(
             noisy, env_id, episodes=episodes, j_trajectories=j_trajectories, seed=base, eps=eps,
             j_steps=j_steps, step_size=step_size, progress=progress, states=states,
         )  # fmt: skip
-        rows.append({"noise_std": level, **res})
-    record = {"env_id": env_id, "seed": seed, "split": split, "episode_seed": base, "rows": rows}
-    atomic_write_json(Path(run_dir) / eval_file_name("perturb", split=split), record)
+        row = {"noise_std": level, **res}
+        if noise_scale == "relative":
+            row["param_noise_std"] = parameter_noise_stds(policy, level, noise_scale)
+        rows.append(row)
+    record = {
+        "env_id": env_id,
+        "seed": seed,
+        "split": split,
+        "episode_seed": base,
+        "noise_scale": noise_scale,
+    }
+    if noise_scale == "relative":
+        record["zero_tensors"] = ZERO_TENSOR_RULE
+    record["rows"] = rows
+    atomic_write_json(Path(run_dir) / perturb_file_name(split, noise_scale), record)
     return rows
 
 
-__all__ = ["DEFAULT_J_SPACE", "evaluate_gym_policy", "measure_j", "perturb_check", "perturb_parameters"]
+def perturb_file_name(split: str = DEFAULT_SPLIT, noise_scale: str = DEFAULT_NOISE_SCALE) -> str:
+    """``eval-perturb.json`` (``absolute``) or ``eval-perturb-relative.json``, with ``<split>-`` after
+    ``eval-`` for a split other than test (:func:`smoothpolicy.runs.eval_file_name`)."""
+    name = "perturb" if check_noise_scale(noise_scale) == "absolute" else "perturb-relative"
+    return eval_file_name(name, split=split)
+
+
+__all__ = [
+    "DEFAULT_J_SPACE",
+    "DEFAULT_NOISE_SCALE",
+    "NOISE_SCALES",
+    "ZERO_TENSOR_RULE",
+    "check_noise_scale",
+    "evaluate_gym_policy",
+    "measure_j",
+    "parameter_noise_stds",
+    "perturb_check",
+    "perturb_file_name",
+    "perturb_parameters",
+]
