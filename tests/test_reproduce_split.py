@@ -58,3 +58,29 @@ def test_the_report_reads_the_splits_perturb_file(tmp_path):
     assert "222.00 ± 1.00" in text and "111.00" not in text
     (run / "eval-val-perturb.json").write_text(json.dumps(rec("test", 333.0)))  # a file of the wrong split
     assert "333.00" not in render_table(val.spec.tables[0], val)
+
+
+def test_a_val_page_never_shows_the_trainings_test_evaluation(tmp_path):
+    """GAIL/SPaCIL rows read eval-final.json on the test page and eval-val-final.json (a training with
+    final_eval_split=val) on the val page, each only if its ``split`` says so."""
+    from smoothpolicy.reproduce.summary import render_table
+
+    roots = dict(runs_root=tmp_path / "r", reports_root=tmp_path / "p")
+    test, val = plan("spacil-table1", "quick", **roots), plan("spacil-table1", "quick", split="val", **roots)
+    run = test.run_path("hopper-gail", 0)
+    run.mkdir(parents=True)
+
+    def rec(split, ret):
+        return {"split": split, "return_mean": ret, "return_std": 1.0, "J": 2.0}
+
+    (run / "eval-final.json").write_text(json.dumps(rec("test", 111.0)))
+    assert "| Hopper | GAIL | 111.00 ± 1.00 |" in render_table(test.spec.tables[0], test)
+    text = render_table(val.spec.tables[0], val)
+    assert "111.00" not in text and "| Hopper | GAIL | – |" in text and "final_eval_split=val" in text
+    (run / "eval-val-final.json").write_text(json.dumps(rec("val", 222.0)))
+    assert "| Hopper | GAIL | 222.00 ± 1.00 |" in render_table(val.spec.tables[0], val)
+    assert "222.00" not in render_table(test.spec.tables[0], test)
+    (run / "eval-final.json").write_text(json.dumps(rec("val", 333.0)))  # a file of the wrong split
+    assert "333.00" not in render_table(test.spec.tables[0], test)
+    (run / "eval-final.json").write_text(json.dumps({"return_mean": 444.0, "return_std": 1.0, "J": 2.0}))
+    assert "444.00" in render_table(test.spec.tables[0], test)  # older files without a split are test's

@@ -1,6 +1,7 @@
 """The paper's evaluation of an expert run (Table 1/2 "Expert" rows): mean-action return over 100 episodes
 and J over 150 stochastic trajectories (``J`` in normalized units, ``J_raw`` in raw observation units),
-written to RUN/eval-final.json with its ``split`` (resets of ``gym_episode_seed(split)``; default test).
+written to RUN/eval-final.json (RUN/eval-val-final.json with --split val, as a training's) with its ``split``
+(resets of ``gym_episode_seed(split)``; default test).
 
     python experiments/spacil/eval_expert.py runs/spacil/hopper/expert [EPISODES [J_TRAJECTORIES]] [--split val]
 """
@@ -16,6 +17,7 @@ from smoothpolicy.algorithms.gail import GAILConfig, evaluate_policy
 from smoothpolicy.evaluation import gym_episode_seed
 from smoothpolicy.evaluation.splits import check_split
 from smoothpolicy.runio import UsageError, atomic_write_json
+from smoothpolicy.runs import eval_file_name
 
 
 def main(run: str, episodes: int = 100, j_trajectories: int = 150, split: str = "test") -> dict:
@@ -31,7 +33,7 @@ def main(run: str, episodes: int = 100, j_trajectories: int = 150, split: str = 
         cfg=GAILConfig(),
     )
     res.update(algorithm="trpo-expert", env_id=env_id, split=split)
-    atomic_write_json(Path(run) / "eval-final.json", res)
+    atomic_write_json(Path(run) / eval_file_name("final", split=split), res)
     return res
 
 

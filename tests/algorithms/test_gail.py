@@ -315,10 +315,18 @@ def test_gail_resume_and_final_evaluation(one_iteration_runs, tmp_path):
     cfg_file.write_text(json.dumps(saved))
     val_cfg = replace(cfg, trpo=replace(cfg.trpo, iterations=3), final_eval_split="val")
     run = train(val_cfg, tmp_path / "r", resume=True, progress=False)
-    val = json.loads((run / "eval-final.json").read_text())
+    # the val evaluation has its own file, as every split's (eval-val-*.json); the test one is kept
+    assert json.loads((run / "eval-final.json").read_text()) == final
+    val = json.loads((run / "eval-val-final.json").read_text())
     assert val["split"] == "val" and val["reset_seeds"] == [3_000_000, 3_000_001]
     seen = set(final["reset_seeds"] + final["j_reset_seeds"])
     assert not seen & set(val["reset_seeds"] + val["j_reset_seeds"])
+    # the choice of policy.pt looked at neither split: its resets (iterations 0-2, one episode each)
+    assert final["selection_resets"] == [1_000_000, 1_001_000] and val["selection_resets"] == [
+        1_000_000,
+        1_002_000,
+    ]
+    assert val["selection_resets"][1] < min(seen | set(val["reset_seeds"] + val["j_reset_seeds"]))
     with pytest.raises(UsageError, match="final_eval_split must be one of"):
         replace(cfg, final_eval_split="train")
 
@@ -372,3 +380,40 @@ def test_ctrl_c_saves_and_resume_continues(one_iteration_runs, tmp_path):
     argv2[argv2.index("--iterations") + 1 : argv2.index("--iterations") + 1] = [str(done + 1)]
     assert main([*argv2, "--resume"]) == 0
     assert [r["iteration"] for r in read_jsonl(out / "metrics.jsonl")] == list(range(1, done + 2))
+
+
+def test_model_selection_never_looks_at_an_evaluation_split(
+    one_iteration_runs, tmp_path, monkeypatch, capsys
+):
+    """The resets that choose policy.pt (TRPO's loop, recorded here) are those ``selection_resets`` says, and
+    a run whose selection would reach the val/test resets (2·10⁶ and up) is refused before any work."""
+    from smoothpolicy.algorithms import trpo
+    from smoothpolicy.algorithms.gail import check_selection_resets, selection_resets
+    from smoothpolicy.cli import main
+    from smoothpolicy.evaluation import gym_episode_seed
+
+    demos, _ = one_iteration_runs
+    seen = []
+    real = trpo.evaluate_mean_action
+
+    def spy(policy, env_id, episodes, seed):
+        seen.extend(range(seed, seed + episodes))  # episode k resets with seed + k
+        return real(policy, env_id, episodes, seed)
+
+    monkeypatch.setattr(trpo, "evaluate_mean_action", spy)
+    cfg = _tiny(demos, iterations=2)
+    cfg = replace(cfg, trpo=replace(cfg.trpo, eval_episodes=2))
+    train(cfg, tmp_path / "r", progress=False)
+    assert (min(seen), max(seen)) == selection_resets(cfg.trpo) == (1_000_000, 1_001_001)
+    # the largest accepted budget stays below the lowest split's resets; one more iteration reaches them
+    lowest = min(gym_episode_seed(s) for s in ("val", "test"))
+    ok = replace(cfg.trpo, iterations=1000, eval_episodes=1000)
+    check_selection_resets(ok)
+    assert selection_resets(ok)[1] == lowest - 1
+    with pytest.raises(UsageError, match="would choose policy.pt on resets up to 2000000, which reach"):
+        check_selection_resets(replace(ok, iterations=1001, eval_episodes=1))
+    out = tmp_path / "long"
+    argv = ["train", "gail", "--env", ENV, "--demos", demos, "--out", str(out), "--iterations", "1001"]
+    assert main([*argv, "--no-progress"]) == 2
+    assert "iterations 1001 with eval_episodes 5 would choose policy.pt" in capsys.readouterr().err
+    assert not out.exists()  # refused before anything was written

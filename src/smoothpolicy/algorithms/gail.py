@@ -472,6 +472,55 @@ def _resume_check(saved: dict[str, Any], now: dict[str, Any]) -> list[str]:
     return [k for k in resume_check(saved, now) if k != "final_eval_split"]
 
 
+# The model selection of TRPO's loop (trpo.train_with_hooks) evaluates iteration ``it`` on the resets
+# ``SELECTION_BASE + SELECTION_STRIDE · it + k``, k < eval_episodes.
+SELECTION_BASE, SELECTION_STRIDE = 10**6, 1000
+
+
+def selection_resets(tc: TRPOConfig) -> tuple[int, int]:
+    """The lowest and highest reset seed the choice of ``policy.pt`` (the best evaluated iteration) uses."""
+    return SELECTION_BASE, SELECTION_BASE + SELECTION_STRIDE * (tc.iterations - 1) + tc.eval_episodes - 1
+
+
+def check_selection_resets(tc: TRPOConfig) -> None:
+    """Refuse a run whose model selection would look at evaluation-split resets: ``policy.pt`` is a choice,
+    so its resets must stay below the lowest split's (``gym_episode_seed``: val 3·10⁶, test 2·10⁶).
+
+    Raises:
+        UsageError: one sentence naming the iterations, the evaluation episodes and the limit.
+    """
+    from smoothpolicy.evaluation.splits import SPLITS, gym_episode_seed
+
+    lowest = min(gym_episode_seed(s) for s in SPLITS)
+    hi = selection_resets(tc)[1]
+    if hi >= lowest:
+        raise UsageError(
+            f"iterations {tc.iterations} with eval_episodes {tc.eval_episodes} would choose policy.pt on "
+            f"resets up to {hi}, which reach the evaluation splits' resets (from {lowest}); accepted: "
+            f"{SELECTION_STRIDE} × (iterations − 1) + eval_episodes ≤ {lowest - SELECTION_BASE}."
+        )
+
+
+def final_evaluation(cfg: GAILConfig, run: RunFolder, *, progress: bool = True) -> Path:
+    """The paper's evaluation of ``policy.pt`` (return over ``final_eval_episodes``, J over ``j_trajectories``)
+    on the resets of ``cfg.final_eval_split``, written to ``eval-final.json`` (test) or
+    ``eval-val-final.json`` (val; :func:`smoothpolicy.runs.eval_file_name`, as every split's file), with its
+    ``split`` and the resets the choice of ``policy.pt`` used (``selection_resets``, disjoint from both
+    splits: :func:`check_selection_resets`). Nothing is chosen from it. Returns the file."""
+    from smoothpolicy.evaluation.splits import check_split, gym_episode_seed
+
+    tc, split = cfg.trpo, check_split(cfg.final_eval_split)
+    best = load_policy_file(run.policy_file())
+    summary = evaluate_policy(best, tc.env_id, episodes=cfg.final_eval_episodes,
+                              j_trajectories=cfg.j_trajectories, seed=gym_episode_seed(split), cfg=cfg,
+                              progress=progress)  # fmt: skip
+    summary.update(algorithm=cfg.algorithm, env_id=tc.env_id, seed=tc.seed, iterations=tc.iterations,
+                   split=split, selection_resets=list(selection_resets(tc)))  # fmt: skip
+    name = eval_file_name("final", split=split)
+    run.write_json(name, summary)
+    return run.path / name
+
+
 def train(
     cfg: GAILConfig,
     out: str | Path,
@@ -484,13 +533,14 @@ def train(
 
     TRPO's loop (:func:`~smoothpolicy.algorithms.trpo.train_with_hooks`) with :class:`GAILHooks`.
     ``policy.pt`` is the policy with the best mean-action return on the separate evaluation environment;
-    at the end it is evaluated as in the paper into ``eval-final.json``. The environment's own reward is
+    at the end it is evaluated as in the paper (:func:`final_evaluation`: ``eval-final.json`` on the test split,
+    ``eval-val-final.json`` with ``final_eval_split="val"``). The environment's own reward is
     logged but never used for learning. ``preset`` and the device (the CPU) go into ``config.json``.
     """
-    from smoothpolicy.evaluation.splits import gym_episode_seed
     from smoothpolicy.sim.gym_utils import env_info
 
     tc = cfg.trpo
+    check_selection_resets(tc)  # before anything is read or written
     demos = load_demonstrations(cfg)
     info = env_info(tc.env_id)
     if (demos.obs_dim, demos.act_dim) != (info.obs_dim, info.act_dim):
@@ -507,17 +557,5 @@ def train(
     )
     train_with_hooks(tc, run, hooks, resume=resume, progress=progress)
     if cfg.final_eval_episodes > 0:
-        best = load_policy_file(run.policy_file())
-        summary = evaluate_policy(
-            best,
-            tc.env_id,
-            episodes=cfg.final_eval_episodes,
-            j_trajectories=cfg.j_trajectories,
-            seed=gym_episode_seed(cfg.final_eval_split),
-            cfg=cfg,
-            progress=progress,
-        )
-        summary.update(algorithm=cfg.algorithm, env_id=tc.env_id, seed=tc.seed, iterations=tc.iterations,
-                       split=cfg.final_eval_split)  # fmt: skip
-        run.write_json(eval_file_name("final"), summary)
+        final_evaluation(cfg, run, progress=progress)
     return run.path

@@ -3,8 +3,9 @@ the parameter-noise check (SPaCIL §6.2 / Table 4).
 
 Episodes are seeded: episode ``k`` starts from ``reset(seed=seed + k)``; the J trajectories from
 ``seed + 500_000 + k``. :func:`smoothpolicy.evaluation.gym_episode_seed` gives the ``seed`` of the ``val``
-and ``test`` splits (3·10⁶ and 2·10⁶; a training run's ``eval-final.json`` uses the test one unless
-``final_eval_split`` says ``val``); every summary lists the reset seeds it used.
+and ``test`` splits (3·10⁶ and 2·10⁶; a training run's ``eval-final.json`` uses the test one, its
+``eval-val-final.json`` the val one when ``final_eval_split`` says ``val``); every summary lists the reset
+seeds it used.
 
 J is reported in two spaces of the ε-ball (docs/SMOOTHNESS.md, "The space of J"): ``J`` in
 ``normalized`` units (the ball scaled per dimension by the observation normalizer's standard deviation,

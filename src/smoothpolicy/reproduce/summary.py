@@ -85,6 +85,14 @@ class _Ctx:
         rec = _read(run_dir / run_files.eval_file_name("perturb", split=split))
         return rec if rec is not None and rec.get("split", "test") == split else None
 
+    def final(self, run_dir: Path) -> dict | None:
+        """A GAIL/SPaCIL training's ``eval-final.json`` on the plan's split (``eval-val-final.json`` for val;
+        ``None`` if absent or of another split; files without a ``split`` are of the test split). Training
+        steps are the same on both splits and evaluate on test, so a val page has none of these."""
+        split = getattr(self.plan, "split", "test")
+        rec = _read(run_dir / run_files.eval_file_name("final", split=split))
+        return rec if rec is not None and rec.get("split", "test") == split else None
+
     def episodes(self, run: str, label: str, mode: str = "free") -> dict[str, list] | None:
         """Per-episode lists pooled over the run's seeds, in seed order (``None`` if any seed lacks the
         file, or it is of another split or of an older version without per-episode starts)."""
@@ -342,7 +350,7 @@ def _imitation_table(t: ImitationTable, ctx: _Ctx) -> str:
             demo_cell = f"{dd.returns.mean():.2f} ± {dd.returns.std():.2f} ({dd.num_episodes} episodes)"
         rows.append(f"| {env} | Demonstrations | {demo_cell} | {MISSING} | {MISSING} | {MISSING} |")
         for k, (name, run) in enumerate((("GAIL", gail), ("SPaCIL", spacil)), 1):
-            recs = [r for r in (_read(d / run_files.eval_file_name("final")) for d in ctx.dirs(run)) if r]
+            recs = [r for r in (ctx.final(d) for d in ctx.dirs(run)) if r]
             rs = [r["return_mean"] for r in recs]
             std = recs[0].get("return_std") if len(recs) == 1 else None
             rows.append(
@@ -351,14 +359,13 @@ def _imitation_table(t: ImitationTable, ctx: _Ctx) -> str:
             )
     n = len(ctx.plan.seeds)
     how = "mean ± std over episodes (one seed)" if n == 1 else f"mean ± std over {n} seeds"
-    return "\n".join(
-        [
-            f"Average return and smoothness J (SPaCIL Tables 1 and 2); ours: {how}; '–': "
-            "not given (paper) or not run.",
-            "",
-            *rows,
-        ]
-    )
+    head = f"Average return and smoothness J (SPaCIL Tables 1 and 2); ours: {how}; '–': not given (paper) or not run."
+    if getattr(ctx.plan, "split", "test") != "test":
+        head += (
+            f" {ctx.plan.split} split: the GAIL/SPaCIL rows read eval-{ctx.plan.split}-final.json, which the "
+            "trainings write only with `--set final_eval_split=val` (their eval-final.json is the test split's)."
+        )
+    return "\n".join([head, "", *rows])
 
 
 def _perturb_table(t: PerturbTable, ctx: _Ctx) -> str:
