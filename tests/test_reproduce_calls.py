@@ -100,6 +100,8 @@ def test_calls_render_typed_fields_and_resolve_references():
     assert (cfg.eps, cfg.seed, cfg.reg, cfg.action_scale) == (0.01, 2, "sar", "limits")  # typed, the preset's
     pc = PerturbCheck(folder="r", noise=("0", "0.1"), j_trajectories=5)
     assert pc.argv() == ("perturb-check", "r", "--noise", "0,0.1", "--j-trajectories", "5")
+    rel = PerturbCheck(folder="r", noise=("0.1",), noise_scale="relative")
+    assert rel.argv() == ("perturb-check", "r", "--noise", "0.1", "--noise-scale", "relative")
     cmp = CompareRuns(runs=("a", "b"), out="rep", also=("sensor:0.05",), title="T")
     assert cmp.argv() == ("compare", "a", "b", "--out", "rep", "--also", "sensor:0.05", "--title", "T")
 

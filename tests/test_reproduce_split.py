@@ -32,7 +32,8 @@ def test_every_evaluation_step_follows_the_split(name, tmp_path):
         assert b.record != a.record  # the val step has its own record
     if name.startswith("spacil"):
         names = {f.name for _, b in pairs if b.argv[0] == "perturb-check" for f in b.done_files}
-        assert names == {"eval-val-perturb.json"}
+        relative = {"eval-val-perturb-relative.json"} if name == "spacil-perturb" else set()
+        assert names == {"eval-val-perturb.json", *relative}
     trains = [(a, b) for a, b in zip(test.steps, val.steps, strict=True) if a.kind == "train"]
     assert all(a.argv == b.argv for a, b in trains)  # training does not depend on the split
 
@@ -84,3 +85,31 @@ def test_a_val_page_never_shows_the_trainings_test_evaluation(tmp_path):
     assert "333.00" not in render_table(test.spec.tables[0], test)
     (run / "eval-final.json").write_text(json.dumps({"return_mean": 444.0, "return_std": 1.0, "J": 2.0}))
     assert "444.00" in render_table(test.spec.tables[0], test)  # older files without a split are test's
+
+
+def test_the_relative_table_reads_the_relative_files_only(tmp_path):
+    """spacil-perturb's second table: `perturb-check --noise-scale relative` files of the plan's split; the
+    paper's table never shows a relative record, nor the relative table an absolute one."""
+    from smoothpolicy.reproduce.summary import render_table
+
+    roots = dict(runs_root=tmp_path / "r", reports_root=tmp_path / "p")
+    test = plan("spacil-perturb", "quick", **roots)
+    absolute, relative = test.spec.tables
+    assert (absolute.noise_scale, relative.noise_scale) == ("absolute", "relative")
+    run = test.run_path("hopper-spacil", 0)
+    run.mkdir(parents=True)
+
+    def rec(scale, ret, level):
+        rows = [{"noise_std": lvl, "return_mean": r, "return_std": 1.0, "J": 2.0, "J_raw": 3.0}
+                for lvl, r in ((0.0, 100.0), (level, ret))]  # fmt: skip
+        return {"split": "test", "noise_scale": scale, "rows": rows}
+
+    assert "| – | – | – | – |" in render_table(relative, test)  # nothing run yet
+    (run / "eval-perturb-relative.json").write_text(json.dumps(rec("relative", 55.0, 0.3)))
+    text = render_table(relative, test)
+    assert "| 0.3 | 55.00 ± 1.00 | 2 | 3 |" in text and "level × its RMS" in text
+    assert "55.00" not in render_table(absolute, test)
+    (run / "eval-perturb.json").write_text(json.dumps(rec("relative", 66.0, 0.1)))  # wrong scale
+    assert "66.00" not in render_table(absolute, test)
+    (run / "eval-perturb.json").write_text(json.dumps(rec("absolute", 77.0, 0.1)))
+    assert "77.00" in render_table(absolute, test) and "77.00" not in render_table(relative, test)

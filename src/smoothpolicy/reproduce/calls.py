@@ -453,6 +453,8 @@ class PerturbCheck(Call):
         j_trajectories: trajectories per level for J.
         seed: seed of the parameter noise.
         split: ``val`` or ``test``.
+        noise_scale: ``absolute`` (the command's default: a level is the std of every parameter) or
+            ``relative`` (a level is each tensor's noise std over its RMS).
     """
 
     kind: ClassVar[Literal["evaluate"]] = "evaluate"
@@ -462,6 +464,7 @@ class PerturbCheck(Call):
     j_trajectories: int | None = None
     seed: int | None = None
     split: str | None = None
+    noise_scale: str | None = None
 
     def argv(self) -> tuple[str, ...]:
         opts = ["--noise", ",".join(self.noise), *_opt("episodes", self.episodes)]
@@ -469,13 +472,14 @@ class PerturbCheck(Call):
             *_opt("j_trajectories", self.j_trajectories),
             *_opt("seed", self.seed),
             *_opt("split", self.split),
+            *_opt("noise_scale", self.noise_scale),
         ]
         return ("perturb-check", self.folder, *opts, *self._tail())
 
     def run(self) -> int:
         from smoothpolicy.commands.evaluate import run_perturb_check
 
-        names = ("episodes", "j_trajectories", "seed", "split")
+        names = ("episodes", "j_trajectories", "seed", "split", "noise_scale")
         given = {n: getattr(self, n) for n in names if getattr(self, n) is not None}
         return run_perturb_check(self.folder, ",".join(self.noise), progress=self.progress, **given)
 

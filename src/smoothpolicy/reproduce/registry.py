@@ -188,6 +188,9 @@ SPACIL_J = {
 # SPaCIL Table 4 (return G, J) per parameter-noise std. The text's header reads "0 0.1 0.09 0.05 0.01 0.001"
 # (a second copy reads "0.00" for the third column); we use 0.09 and run that level too.
 PERTURB_LEVELS = ("0.001", "0.01", "0.05", "0.09", "0.1")
+# issue 17 item 6: the same check with each tensor's noise std = level × its RMS (`--noise-scale relative`),
+# up to noise as large as the weights themselves; fixed before any result was looked at.
+RELATIVE_PERTURB_LEVELS = ("0.01", "0.05", "0.1", "0.3", "1")
 _T4_LEVELS = ("0", "0.1", "0.09", "0.05", "0.01", "0.001")
 _T4 = {
     "Reacher": (
@@ -564,7 +567,7 @@ def _spacil_table1(preset: str) -> ExperimentSpec:
 def _spacil_perturb(preset: str) -> ExperimentSpec:
     envs = SPACIL_QUICK_ENVS if preset == "quick" else SPACIL_ENVS
     episodes, traj = (20, 20) if preset == "quick" else (100, 150)
-    runs, evals, rows = [], [], []
+    runs, evals, relative, rows = [], [], [], []
     for env in envs:
         expert, demos, _, spacil = _imitation_runs(env, preset, "spacil-table1")
         runs += [expert, demos, spacil]
@@ -577,14 +580,34 @@ def _spacil_perturb(preset: str) -> ExperimentSpec:
                 quick_s=240,
             )
         )
+        relative.append(
+            Evaluation(
+                run=spacil.name,
+                call=PerturbCheck(
+                    noise=RELATIVE_PERTURB_LEVELS,
+                    episodes=episodes,
+                    j_trajectories=traj,
+                    noise_scale="relative",
+                ),
+                outputs=(run_files.eval_file_name("perturb-relative"),),
+                quick_s=240,
+            )
+        )
     return ExperimentSpec(
         runs=tuple(runs),
-        evaluations=tuple(evals),
-        tables=(PerturbTable(tuple(rows), paper=tuple(p for p in SPACIL_TABLE4 if p[0] in envs)),),
+        evaluations=(*evals, *relative),  # the relative steps after the paper's, which are as before
+        tables=(
+            PerturbTable(tuple(rows), paper=tuple(p for p in SPACIL_TABLE4 if p[0] in envs)),
+            PerturbTable(tuple(rows), noise_scale="relative"),
+        ),
         default_seeds=(0,),
         notes=(
             "The SPaCIL runs are spacil-table1's (trained once, shared). N(0, std²) noise on every weight of "
             f"the mean network; {episodes} episodes and {traj} J trajectories per level.",
+            "Second table (not in the paper): `perturb-check --noise-scale relative`, noise of std level × RMS "
+            "on each weight/bias tensor of the mean network (an all-zero tensor unperturbed), so every layer "
+            "gets the same noise-to-weight ratio and a wide layer is not driven into tanh saturation by the "
+            "std that barely moves a narrow one (docs/RESULTS.md, perturb-check).",
         ),
     )
 

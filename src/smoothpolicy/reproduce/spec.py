@@ -167,10 +167,13 @@ class PerturbTable:
     Attributes:
         envs: ``(env label, run name)``.
         paper: ``{env label: {noise level: (return, J)}}`` strings from the paper.
+        noise_scale: the ``perturb-check --noise-scale`` whose files the table reads: ``absolute`` (the
+            paper's, ``eval-perturb.json``) or ``relative`` (``eval-perturb-relative.json``; no paper column).
     """
 
     envs: tuple[tuple[str, str], ...]
     paper: tuple[tuple[str, tuple[tuple[str, tuple[str, str]], ...]], ...] = ()
+    noise_scale: str = "absolute"
 
 
 def level_label(kind: str, level: str) -> str:

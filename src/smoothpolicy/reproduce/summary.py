@@ -78,12 +78,17 @@ class _Ctx:
                     continue
         return None
 
-    def perturb(self, run_dir: Path) -> dict | None:
-        """The run's ``perturb-check`` result on the plan's split (``None`` if absent or of another split;
-        files without a ``split`` are of the test split, the only one they had)."""
+    def perturb(self, run_dir: Path, noise_scale: str = "absolute") -> dict | None:
+        """The run's ``perturb-check`` result on the plan's split and of ``noise_scale`` (``None`` if absent or
+        of another split or scale; files without a ``split`` or ``noise_scale`` are of the test split and
+        the absolute scale, the only ones they had)."""
+        from smoothpolicy.evaluation.gym import perturb_file_name
+
         split = getattr(self.plan, "split", "test")
-        rec = _read(run_dir / run_files.eval_file_name("perturb", split=split))
-        return rec if rec is not None and rec.get("split", "test") == split else None
+        rec = _read(run_dir / perturb_file_name(split, noise_scale))
+        if rec is None or rec.get("split", "test") != split:
+            return None
+        return rec if rec.get("noise_scale", "absolute") == noise_scale else None
 
     def final(self, run_dir: Path) -> dict | None:
         """A GAIL/SPaCIL training's ``eval-final.json`` on the plan's split (``eval-val-final.json`` for val;
@@ -369,6 +374,8 @@ def _imitation_table(t: ImitationTable, ctx: _Ctx) -> str:
 
 
 def _perturb_table(t: PerturbTable, ctx: _Ctx) -> str:
+    if t.noise_scale != "absolute":
+        return _relative_perturb_table(t, ctx)
     paper = {env: dict(levels) for env, levels in t.paper}
     out = []
     for env, run in t.envs:
@@ -376,11 +383,7 @@ def _perturb_table(t: PerturbTable, ctx: _Ctx) -> str:
             "| noise std | return (ours) | return (paper) | J (ours) | J (paper) |",
             "|---|---|---|---|---|",
         ]
-        recs = [r for r in (ctx.perturb(d) for d in ctx.dirs(run)) if r]
-        levels: dict[str, list[dict]] = {}
-        for rec in recs:
-            for row in rec["rows"]:
-                levels.setdefault(f"{row['noise_std']:g}", []).append(row)
+        levels = _perturb_levels(t, ctx, run)
         for lvl in sorted(set(levels) | set(paper.get(env, {})), key=float):
             ours = levels.get(lvl, [])
             std = ours[0]["return_std"] if len(ours) == 1 else None
@@ -390,6 +393,39 @@ def _perturb_table(t: PerturbTable, ctx: _Ctx) -> str:
                 f"{_j([r['J'] for r in ours])} | {j} |"
             )
         out += [f"**{env}** (SPaCIL run; SPaCIL Table 4 beside):", "", *rows, ""]
+    return "\n".join(out).rstrip()
+
+
+def _perturb_levels(t: PerturbTable, ctx: _Ctx, run: str) -> dict[str, list[dict]]:
+    """The rows of ``run``'s perturb-check files of the table's scale, by noise level, over its seeds."""
+    levels: dict[str, list[dict]] = {}
+    for rec in (r for r in (ctx.perturb(d, t.noise_scale) for d in ctx.dirs(run)) if r):
+        for row in rec["rows"]:
+            levels.setdefault(f"{row['noise_std']:g}", []).append(row)
+    return levels
+
+
+def _relative_perturb_table(t: PerturbTable, ctx: _Ctx) -> str:
+    out = []
+    for env, run in t.envs:
+        rows = ["| noise / RMS | return (ours) | J (ours) | J_raw (ours) |", "|---|---|---|---|"]
+        levels = _perturb_levels(t, ctx, run)
+        for lvl in sorted(levels, key=float):
+            ours = levels[lvl]
+            std = ours[0]["return_std"] if len(ours) == 1 else None
+            rows.append(
+                f"| {lvl} | {_mean_std([r['return_mean'] for r in ours], std)} | {_j([r['J'] for r in ours])} "
+                f"| {_j([r['J_raw'] for r in ours if 'J_raw' in r])} |"
+            )
+        if not levels:
+            rows.append(f"| {MISSING} | {MISSING} | {MISSING} | {MISSING} |")
+        out += [
+            f"**{env}** (SPaCIL run; noise std of each weight/bias tensor = level × its RMS, all-zero tensors "
+            "unperturbed; not in the paper):",
+            "",
+            *rows,
+            "",
+        ]
     return "\n".join(out).rstrip()
 
 
