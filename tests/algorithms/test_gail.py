@@ -375,7 +375,7 @@ def test_ctrl_c_saves_and_resume_continues(one_iteration_runs, tmp_path):
 
 
 def test_model_selection_never_looks_at_an_evaluation_split(
-    one_iteration_runs, tmp_path, monkeypatch, capsys
+    one_iteration_runs, tmp_path, monkeypatch, capsys, tiny_trpo
 ):
     """The resets that choose policy.pt (TRPO's loop, recorded here) are those ``selection_resets`` says, and
     a run whose selection would reach the val/test resets (2·10⁶ and up) is refused before any work."""
@@ -393,7 +393,7 @@ def test_model_selection_never_looks_at_an_evaluation_split(
         return real(policy, env_id, episodes, seed)
 
     monkeypatch.setattr(trpo, "evaluate_mean_action", spy)
-    cfg = _tiny(demos, iterations=2)
+    cfg = _tiny(tiny_trpo, demos, iterations=2)
     cfg = replace(cfg, trpo=replace(cfg.trpo, eval_episodes=2))
     train(cfg, tmp_path / "r", progress=False)
     assert (min(seen), max(seen)) == selection_resets(cfg.trpo) == (1_000_000, 1_001_001)
