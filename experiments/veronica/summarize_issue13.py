@@ -61,6 +61,7 @@ def main() -> None:
     ap.add_argument("--pair", action="append", default=[], help="A:B (paired A − B)")
     ap.add_argument("--disturbances", default=",".join(DISTURBANCES))
     ap.add_argument("--out", required=True)
+    ap.add_argument("--title", default="kuka3-reach quick", help="the report's heading (task and preset)")
     ap.add_argument("--split", default="test", help="test (reported numbers) or val (tuning, docs/TUNING.md)")
     args = ap.parse_args()
     methods = {}
@@ -109,7 +110,7 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    lines = [f"# kuka3-reach quick: precision and VERONICA vs BC ({args.split} split)", ""]
+    lines = [f"# {args.title}: precision and VERONICA vs BC ({args.split} split)", ""]
     lines.append(
         "Per method and disturbance, episodes pooled over training seeds; 95 % percentile-bootstrap "
         "intervals (10,000 resamples). Task error in m; diverged roll-outs count as +inf."
