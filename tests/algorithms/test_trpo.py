@@ -290,3 +290,46 @@ def test_sb3_reference_carries_our_hyperparameters():
         assert widths == list(cfg.policy_hidden)
     finally:
         env.close()
+
+
+def test_expert_model_selection_never_reaches_an_evaluation_split(tmp_path, monkeypatch, capsys, tiny_trpo):
+    """The resets that choose an expert's policy.pt (recorded as TRPO's loop evaluates) are exactly those
+    ``selection_resets`` says, below the val/test resets; a budget that would reach them (2·10⁶) is refused
+    by ``expert`` with one sentence and exit 2 before anything is written (the rule gail.py shares)."""
+    from dataclasses import replace
+
+    from smoothpolicy.algorithms import gail, trpo
+    from smoothpolicy.cli import main
+    from smoothpolicy.evaluation import gym_episode_seed
+
+    assert gail.check_selection_resets is trpo.check_selection_resets  # one rule, not two copies
+    assert gail.selection_resets is trpo.selection_resets
+    seen: list[int] = []
+    real = trpo.evaluate_mean_action
+
+    def spy(policy, env_id, episodes, seed):
+        seen.extend(range(seed, seed + episodes))  # episode k resets with seed + k
+        return real(policy, env_id, episodes, seed)
+
+    monkeypatch.setattr(trpo, "evaluate_mean_action", spy)
+    cfg = replace(tiny_trpo, iterations=3, eval_every=2, eval_episodes=2)  # evaluated after iterations 2, 3
+    train(cfg, tmp_path / "r", progress=False)
+    assert sorted(seen) == [1_001_000, 1_001_001, 1_002_000, 1_002_001]
+    assert (min(seen), max(seen)) == trpo.selection_resets(cfg)
+    lowest = min(gym_episode_seed(s) for s in ("val", "test"))
+    assert lowest == 2_000_000 and max(seen) < lowest
+    # the largest accepted budget ends one reset below the splits; one more iteration reaches them
+    ok = replace(cfg, iterations=1000, eval_episodes=1000, eval_every=1)
+    trpo.check_selection_resets(ok)
+    assert trpo.selection_resets(ok) == (1_000_000, lowest - 1)
+    with pytest.raises(UsageError, match="would choose policy.pt on resets up to 2000000, which reach"):
+        trpo.check_selection_resets(replace(ok, iterations=1001, eval_episodes=1))
+    seen.clear()
+    for budget in (["--iterations", "1001"], ["--steps", str(1001 * 5000)]):  # quick: batch 5000, 10 episodes
+        out = tmp_path / f"long{budget[0]}"
+        argv = ["expert", "--env", "InvertedPendulum-v5", "--out", str(out), *budget, "--no-progress"]
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "iterations 1001 with eval_episodes 10 would choose policy.pt" in err
+        assert not out.exists()  # refused before anything was written
+    assert seen == []  # and before any evaluation

@@ -43,9 +43,11 @@ from smoothpolicy.algorithms.trpo import (
     TRPOConfig,
     TRPOHooks,
     TRPOStepInfo,
+    check_selection_resets,
     env_family,
     paper_init_,
     resume_check,
+    selection_resets,
     snapshot,
     train_with_hooks,
     trpo_preset,
@@ -472,41 +474,12 @@ def _resume_check(saved: dict[str, Any], now: dict[str, Any]) -> list[str]:
     return [k for k in resume_check(saved, now) if k != "final_eval_split"]
 
 
-# The model selection of TRPO's loop (trpo.train_with_hooks) evaluates iteration ``it`` on the resets
-# ``SELECTION_BASE + SELECTION_STRIDE · it + k``, k < eval_episodes.
-SELECTION_BASE, SELECTION_STRIDE = 10**6, 1000
-
-
-def selection_resets(tc: TRPOConfig) -> tuple[int, int]:
-    """The lowest and highest reset seed the choice of ``policy.pt`` (the best evaluated iteration) uses."""
-    return SELECTION_BASE, SELECTION_BASE + SELECTION_STRIDE * (tc.iterations - 1) + tc.eval_episodes - 1
-
-
-def check_selection_resets(tc: TRPOConfig) -> None:
-    """Refuse a run whose model selection would look at evaluation-split resets: ``policy.pt`` is a choice,
-    so its resets must stay below the lowest split's (``gym_episode_seed``: val 3·10⁶, test 2·10⁶).
-
-    Raises:
-        UsageError: one sentence naming the iterations, the evaluation episodes and the limit.
-    """
-    from smoothpolicy.evaluation.splits import SPLITS, gym_episode_seed
-
-    lowest = min(gym_episode_seed(s) for s in SPLITS)
-    hi = selection_resets(tc)[1]
-    if hi >= lowest:
-        raise UsageError(
-            f"iterations {tc.iterations} with eval_episodes {tc.eval_episodes} would choose policy.pt on "
-            f"resets up to {hi}, which reach the evaluation splits' resets (from {lowest}); accepted: "
-            f"{SELECTION_STRIDE} × (iterations − 1) + eval_episodes ≤ {lowest - SELECTION_BASE}."
-        )
-
-
 def final_evaluation(cfg: GAILConfig, run: RunFolder, *, progress: bool = True) -> Path:
     """The paper's evaluation of ``policy.pt`` (return over ``final_eval_episodes``, J over ``j_trajectories``)
     on the resets of ``cfg.final_eval_split``, written to ``eval-final.json`` (test) or
     ``eval-val-final.json`` (val; :func:`smoothpolicy.runs.eval_file_name`, as every split's file), with its
-    ``split`` and the resets the choice of ``policy.pt`` used (``selection_resets``, disjoint from both
-    splits: :func:`check_selection_resets`). Nothing is chosen from it. Returns the file."""
+    ``split`` and the resets the choice of ``policy.pt`` used (:func:`~smoothpolicy.algorithms.trpo.selection_resets`, disjoint from both
+    splits: :func:`~smoothpolicy.algorithms.trpo.check_selection_resets`). Nothing is chosen from it. Returns the file."""
     from smoothpolicy.evaluation.splits import check_split, gym_episode_seed
 
     tc, split = cfg.trpo, check_split(cfg.final_eval_split)

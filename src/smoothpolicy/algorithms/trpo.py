@@ -40,6 +40,7 @@ from torch import nn
 
 from smoothpolicy.config import Presets, check, field_defaults
 from smoothpolicy.policies import MLP, ControlPolicy, GaussianMLP, make_policy, save_policy
+from smoothpolicy.runio import UsageError
 from smoothpolicy.runs import RunFolder, same_config_except
 
 # --------------------------------------------------------------------------------------------------
@@ -711,6 +712,45 @@ class TRPORecord:
         return {**{k: v for k, v in out.items() if k != "extra"}, **out["extra"]}
 
 
+# Model selection: :func:`train_with_hooks` evaluates iteration ``it`` (from 0) on the resets
+# ``SELECTION_BASE + SELECTION_STRIDE · it + k``, k < eval_episodes, and keeps the best as ``policy.pt``. The one
+# statement of that rule (TRPO experts and GAIL/SPaCIL share the loop, so they share it): those resets must stay
+# below the evaluation splits' (smoothpolicy.evaluation.splits: test from 2·10⁶, val from 3·10⁶).
+SELECTION_BASE, SELECTION_STRIDE = 10**6, 1000
+
+
+def selection_seed(iteration: int) -> int:
+    """The reset seed of the first episode of the model selection's evaluation after ``iteration`` (from 0)."""
+    return SELECTION_BASE + SELECTION_STRIDE * int(iteration)
+
+
+def selection_resets(cfg: TRPOConfig) -> tuple[int, int]:
+    """The lowest and highest reset seed the choice of ``policy.pt`` (the best evaluated iteration) uses: the
+    first evaluated iteration is ``eval_every − 1`` (or the last, if earlier), the last is always evaluated."""
+    first = min(cfg.eval_every, cfg.iterations) - 1
+    return selection_seed(first), selection_seed(cfg.iterations - 1) + cfg.eval_episodes - 1
+
+
+def check_selection_resets(cfg: TRPOConfig) -> None:
+    """Refuse a run whose model selection would look at evaluation-split resets: ``policy.pt`` is a choice,
+    so its resets must stay below the lowest split's (``gym_episode_seed``: val 3·10⁶, test 2·10⁶). Called
+    by every trainer on TRPO's loop (:func:`train`, ``gail.train``) before anything is read or written.
+
+    Raises:
+        UsageError: one sentence naming the iterations, the evaluation episodes and the limit.
+    """
+    from smoothpolicy.evaluation.splits import SPLITS, gym_episode_seed
+
+    lowest = min(gym_episode_seed(s) for s in SPLITS)
+    hi = selection_resets(cfg)[1]
+    if hi >= lowest:
+        raise UsageError(
+            f"iterations {cfg.iterations} with eval_episodes {cfg.eval_episodes} would choose policy.pt on "
+            f"resets up to {hi}, which reach the evaluation splits' resets (from {lowest}); accepted: "
+            f"{SELECTION_STRIDE} × (iterations − 1) + eval_episodes ≤ {lowest - SELECTION_BASE}."
+        )
+
+
 def evaluate_mean_action(policy: ControlPolicy, env_id: str, episodes: int, seed: int) -> float:
     """Average return of the mean action over ``episodes`` episodes (the paper's evaluation)."""
     from smoothpolicy.sim.gym_utils import run_episodes
@@ -752,8 +792,10 @@ def train(
 
     Returns ``out``. ``policy.pt`` is the best policy on the evaluation environment (mean action).
     A Ctrl-C writes ``policy-last.pt`` and leaves the last complete iteration's checkpoint. ``preset``
-    (the name the config came from) and the device (the CPU) are recorded in ``config.json``.
+    (the name the config came from) and the device (the CPU) are recorded in ``config.json``. A budget whose
+    model selection would reach the evaluation splits' resets is refused first (:func:`check_selection_resets`).
     """
+    check_selection_resets(cfg)  # before anything is read or written
     meta = {"device": "cpu", **({} if resume else {"preset": preset})}  # a resumed run keeps its preset
     run = RunFolder(out, "trpo", asdict(cfg), resume=resume, check=resume_check, meta=meta)
     return train_with_hooks(cfg, run, TRPOHooks(), resume=resume, progress=progress)
@@ -766,7 +808,8 @@ def train_with_hooks(
 
     One iteration: sample, normalizer update, ``hooks.reward``, GAE, ``hooks.extra_loss``, TRPO step,
     value fit, ``hooks.after_update``, evaluation every ``eval_every`` iterations (the best is kept as
-    ``policy.pt``), one record, one checkpoint. Returns ``run.path``.
+    ``policy.pt``; its resets: :func:`selection_seed`, which the caller checked with
+    :func:`check_selection_resets` before creating ``run``), one record, one checkpoint. Returns ``run.path``.
     """
     from smoothpolicy.runio import progress_bar
     from smoothpolicy.sim.gym_utils import VecSampler, env_info
@@ -854,7 +897,7 @@ def train_with_hooks(
             env_steps += batch.size
             eval_return = math.nan
             if (it + 1) % cfg.eval_every == 0 or it + 1 == cfg.iterations:
-                eval_return = evaluate_mean_action(policy, cfg.env_id, cfg.eval_episodes, 10**6 + it * 1000)
+                eval_return = evaluate_mean_action(policy, cfg.env_id, cfg.eval_episodes, selection_seed(it))
                 if eval_return > best_eval:
                     best_eval = eval_return
                     save_policy(policy, run.policy_file())
