@@ -409,3 +409,37 @@ def test_model_selection_never_looks_at_an_evaluation_split(
     assert main([*argv, "--no-progress"]) == 2
     assert "iterations 1001 with eval_episodes 5 would choose policy.pt" in capsys.readouterr().err
     assert not out.exists()  # refused before anything was written
+
+
+def test_train_prints_the_final_evaluation_it_wrote(one_iteration_runs, tmp_path, capsys):
+    """``train gail`` prints the final evaluation of ``final_eval_split`` that this call wrote: the test file,
+    then after a resume on val the val file (not the stale test one beside it), then the test file written
+    again by a resume on test."""
+    import json
+
+    from smoothpolicy.cli import main
+
+    demos, _ = one_iteration_runs
+    out = tmp_path / "run"
+    argv = ["train", "gail", "--env", ENV, "--demos", demos, "--seed", "3", "--batch-size", "400"]
+    argv += ["--out", str(out), "--no-progress", "--final-eval-episodes", "2", "--j-trajectories", "2"]
+    for field in ("num_envs=2", "policy_hidden=16,16", "value_hidden=16", "eval_episodes=1", "value_epochs=1",
+                  "eval_every=1"):  # fmt: skip
+        argv += ["--set", f"trpo.{field}"]
+
+    def printed(extra) -> list[dict]:
+        """The JSON printed before the last line (``gail run written to ...``), as a list of 0 or 1."""
+        assert main([*argv, *extra]) == 0
+        *head, last = capsys.readouterr().out.strip().splitlines()
+        assert last == f"gail run written to {out}"
+        return [json.loads("\n".join(head))] if head else []
+
+    first = printed(["--iterations", "1"])
+    test_file = json.loads((out / "eval-final.json").read_text())
+    assert first == [test_file] and test_file["split"] == "test"
+    second = printed(["--iterations", "2", "--resume", "--final-eval-split", "val"])
+    val_file = json.loads((out / "eval-val-final.json").read_text())
+    assert second == [val_file] and val_file["split"] == "val" and val_file["iterations"] == 2
+    assert json.loads((out / "eval-final.json").read_text()) == test_file  # still there, not printed
+    third = printed(["--iterations", "3", "--resume"])  # back on test: the file written again, printed fresh
+    assert third == [json.loads((out / "eval-final.json").read_text())] and third[0]["iterations"] == 3

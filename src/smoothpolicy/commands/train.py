@@ -128,8 +128,8 @@ def _add_train_imitation(tsub: argparse._SubParsersAction, name: str) -> None:
     what = "SPaCIL (GAIL + λ1 policy smoothness + λ2 cost smoothness, λ per Table 3)" if smooth else "GAIL"
     p = add_parser(tsub, name, "SPaCIL: GAIL + policy and cost smoothness" if smooth else "GAIL with a TRPO generator",
                 f"Imitate demonstrations with {what}. Writes a run folder; policy.pt is the best policy on a "
-                "separate evaluation environment and eval-final.json its return over 100 episodes and J over "
-                "150 trajectories. --seed, --iterations and --batch-size are the generator's trpo.seed, "
+                "separate evaluation environment and eval-final.json (eval-val-final.json with "
+                "--final-eval-split val) its return over 100 episodes and J over 150 trajectories. --seed, --iterations and --batch-size are the generator's trpo.seed, "
                 "trpo.iterations and trpo.batch_size; any other TRPO field: --set trpo.FIELD=VALUE.")  # fmt: skip
     p.add_argument("--env", required=True, help="Gymnasium id, e.g. Hopper-v5")
     add_run_options(
@@ -157,12 +157,15 @@ def imitation_config_of(algorithm: str, env: str, preset: str = "quick", seed: i
 
 def run_train_imitation(cfg, out: str, *, preset: str | None = None, resume: bool = False,
                         progress: bool = True) -> int:  # fmt: skip
+    """Train; print the final evaluation this call wrote (``final_eval_split``'s file: ``eval-final.json``
+    for test, ``eval-val-final.json`` for val), never another split's or an earlier call's, then the folder."""
     from smoothpolicy.algorithms.gail import train
     from smoothpolicy.runs import eval_file_name
 
     path = train(cfg, out, resume=resume, progress=progress, preset=preset)
-    if (path / eval_file_name("final")).is_file():
-        print((path / eval_file_name("final")).read_text().strip())
+    final = path / eval_file_name("final", split=cfg.final_eval_split)
+    if cfg.final_eval_episodes > 0 and final.is_file():  # written by this call (train writes it last)
+        print(final.read_text().strip())
     print(f"{cfg.algorithm} run written to {path}")
     return 0
 
