@@ -4,8 +4,10 @@ records, dependencies — equals the frozen plan in ``oracles/reproduce_plans.js
 ``oracles/make_reproduce_plans.py`` from main at 01aa180 (the same but for the perturb-check steps of
 ``--split val``, which now get ``--split val`` and ``eval-val-perturb.json``: issue 14, test_reproduce_split), regenerated once
 since for one intended change: the smoothness-zoo's SB3 runs gained a spectral-norm row and are resumable
-(issue 16), and once more for `spacil-perturb`'s added `perturb-check --noise-scale relative` steps (issue 17
-item 6; every step of before unchanged, in the same order)."""
+(issue 16), once more for `spacil-perturb`'s added `perturb-check --noise-scale relative` steps (issue 17
+item 6; every step of before unchanged, in the same order), and once for `veronica-ppo`'s PPO steps becoming
+resumable (`train ppo --resume`: `resumable` False -> True on those 10 steps, every other field of every step
+unchanged)."""
 
 from __future__ import annotations
 

@@ -333,15 +333,17 @@ class TrainImitation(Training):
 
 @dataclass(frozen=True, kw_only=True)
 class TrainPPO(Training):
-    """``smoothpolicy train ppo [--match-samples RUN] [fields]`` (no ``--resume``).
+    """``smoothpolicy train ppo [--match-samples RUN] [fields] [--resume]``.
 
     Attributes:
         match_samples: a VERONICA/BC run folder whose sample count (and task) the run takes.
         fields: further ``PPOConfig`` fields.
+        resume: continue from the folder's checkpoint (the last rollout boundary) up to ``steps`` in all.
     """
 
     match_samples: str | None = None
     fields: Fields = ()
+    resume: bool = False
 
     def argv(self) -> tuple[str, ...]:
         return (
@@ -350,6 +352,7 @@ class TrainPPO(Training):
             *_opt("match_samples", self.match_samples),
             *_fields(self.fields),
             *self._tail(),
+            *_flag("resume", self.resume),
         )
 
     def config(self, log: Callable[[str], None] = print) -> Any:
@@ -361,7 +364,7 @@ class TrainPPO(Training):
         from smoothpolicy.commands import log
         from smoothpolicy.commands.train import run_train_ppo
 
-        return run_train_ppo(self.config(log), self.out, progress=self.progress)
+        return run_train_ppo(self.config(log), self.out, resume=self.resume, progress=self.progress)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -333,13 +333,9 @@ def _veronica_eps(preset: str) -> ExperimentSpec:
 
 def _veronica_ppo(preset: str) -> ExperimentSpec:
     ar, sar = _kuka3("ar", preset), _kuka3("sar", preset)
-    ppo = Run(
-        name="kuka3-ppo",
-        call=TrainPPO(match_samples="@kuka3-sar"),
-        label="PPO",
-        resumable=False,
-        quick_s=180,
-    )
+    # resumable: checkpoint.pt at every rollout boundary. A Ctrl-C also writes policy.pt, so what makes the step
+    # done is its record (written only after the command exits 0), with policy.pt checked beside it.
+    ppo = Run(name="kuka3-ppo", call=TrainPPO(match_samples="@kuka3-sar"), label="PPO", quick_s=180)
     names = (ar.name, sar.name, ppo.name)
     return ExperimentSpec(
         runs=(ar, sar, ppo),
@@ -356,7 +352,7 @@ def _veronica_ppo(preset: str) -> ExperimentSpec:
         notes=(
             "PPO gets `num_trajectories × T × ADMM iterations run` of the SAR run in environment steps "
             "(docs/EVALUATION.md). The paper's Fig. 5 baseline is VERONICA-AR's 95th-percentile cost; both AR "
-            "and SAR are drawn. PPO has no --resume: an interrupted PPO step starts again.",
+            "and SAR are drawn. An interrupted PPO step continues from its last rollout boundary (--resume).",
         ),
     )
 

@@ -12,7 +12,8 @@ on this machine (``jobs`` at once, :class:`_LocalSlots`) or, given a cluster's a
 (:mod:`smoothpolicy.reproduce.cluster`); both run a step as :mod:`smoothpolicy.reproduce.process` says.
 
 A step is *done* when its record (``<folder>/.steps/<id>.json``, written after the command exits 0) holds
-the same command and its output files exist; a rerun skips it. A training step that was interrupted is
+the same command and its output files exist; a rerun skips it. The record is what says finished: a Ctrl-C
+may leave the output files (``train ppo`` saves ``policy.pt``) but exits 130, so no record is written. A training step that was interrupted is
 continued with ``--resume`` when its folder has ``checkpoint.pt``, else started again from an empty folder.
 
 The same command can mean another configuration once a preset changes (``--preset quick`` is a name, not
