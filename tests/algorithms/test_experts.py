@@ -233,6 +233,14 @@ def test_perturb_parameters_changes_mean_network_only():
         (["demos", "{tmp}/nowhere", "--out", "{tmp}/x.npz"], "does not exist"),
         (["perturb-check", "{tmp}/nowhere", "--noise", "a,b"], "comma-separated numbers"),
         (["expert", "--env", ENV, "--out", "{tmp}/e", "--steps", "0"], "--steps must be a positive integer"),
+        (
+            ["expert", "--env", ENV, "--out", "{tmp}/e", "--steps", "1000", "--iterations", "3"],
+            "--steps 1000 and --iterations 3 both set the expert's budget; give one",
+        ),
+        (
+            ["expert", "--env", ENV, "--out", "{tmp}/e", "--steps", "1000", "--set", "iterations=3"],
+            "both set the expert's budget",
+        ),
     ],
 )
 def test_cli_errors_are_one_sentence_exit_2(tmp_path, capsys, argv, message):

@@ -36,13 +36,30 @@ def expert_config(
 ):
     """The TRPO config of an expert on ``env_id``: the preset, ``overrides`` (field -> value, ``a.b`` nested),
     then ``steps`` environment steps rounded up to whole iterations (default: the preset's iterations).
-    Train it with :func:`smoothpolicy.algorithms.trpo.train`."""
+    Train it with :func:`smoothpolicy.algorithms.trpo.train`.
+
+    ``steps`` (``expert --steps``) stays an option of its own rather than one generated from ``TRPOConfig`` by
+    :mod:`smoothpolicy.config`: it is no field but a unit for the one budget field, ``iterations`` (what
+    ``config.json`` keeps and ``--resume`` extends), converted with the ``batch_size`` the other options give
+    (so ``--batch-size 2000 --steps 1000000`` is 500 iterations). Generating it would take a second budget
+    field in ``TRPOConfig`` (then in GAIL's nested ``trpo`` too) or a kind of derived option in ``config.py``
+    for this one option. Giving both budgets is refused rather than one silently winning.
+
+    Raises:
+        UsageError: ``steps`` < 1, or ``steps`` with an ``iterations`` override (one sentence).
+    """
     from smoothpolicy.algorithms.trpo import trpo_preset
     from smoothpolicy.config import apply_overrides
     from smoothpolicy.sim.gym_utils import check_env_id
 
     check_env_id(env_id)
-    cfg = apply_overrides(trpo_preset(preset, env_id), overrides or {})
+    overrides = dict(overrides or {})
+    if steps is not None and "iterations" in overrides:
+        raise UsageError(
+            f"--steps {steps} and --iterations {overrides['iterations']} both set the expert's budget; give "
+            "one (--steps is rounded up to whole iterations of --batch-size steps)."
+        )
+    cfg = apply_overrides(trpo_preset(preset, env_id), overrides)
     if steps is not None:
         if int(steps) < 1:
             raise UsageError(f"--steps must be a positive integer, got {steps!r}.")

@@ -55,7 +55,9 @@ def add_expert(sub: argparse._SubParsersAction) -> None:
                 "Train an expert with TRPO (as SPaCIL did) and save it as a run folder (config.json, "
                 "metrics.jsonl, tb/, checkpoint.pt, policy.pt = best evaluated policy).")  # fmt: skip
     p.add_argument("--env", required=True, help="Gymnasium id, e.g. Hopper-v5")
-    p.add_argument("--steps", type=int, default=None, help="environment steps (default: the preset's)")
+    # not generated from TRPOConfig: a unit for its `iterations`, not a field (experts.expert_config says why)
+    p.add_argument("--steps", type=int, default=None, help="environment steps, rounded up to whole iterations of "
+                   "--batch-size (default: the preset's iterations; give --steps or --iterations, not both)")  # fmt: skip
     add_run_options(p, TRPOConfig, ("env_id",), TRPO_PRESETS.names)
     p.set_defaults(func=_cmd_expert, config=expert_config)
 
