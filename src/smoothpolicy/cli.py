@@ -83,7 +83,8 @@ def _add_perturb_check(sub: argparse._SubParsersAction) -> None:
                 "SPaCIL §6.2 / Table 4: add N(0, std²) noise to the policy's parameters and report the "
                 "mean-action return and J (Eq. 17) per noise level; writes RUN/eval-perturb.json (eval-val-perturb.json with --split val). "
                 "--noise-scale relative scales each tensor's noise to its RMS instead, the test of J that "
-                "large equal-std noise (which saturates the tanh units) cannot be.")  # fmt: skip
+                "large equal-std noise (which saturates the tanh units) cannot be; --j-states clean scores "
+                "every level's J on the same states (the unperturbed policy's), so J is comparable across levels.")  # fmt: skip
     p.add_argument("run", help="run folder with policy.pt")
     p.add_argument("--noise", default="0.001,0.01,0.05,0.1",
                    help="comma-separated noise levels: standard deviations (absolute), or ratios to each "
@@ -98,6 +99,14 @@ def _add_perturb_check(sub: argparse._SubParsersAction) -> None:
                         "RUN/eval-perturb.json); relative: the std of each weight/bias tensor W is level x "
                         "RMS(W) = level x ||W||_F / sqrt(numel W), all-zero tensors left unperturbed "
                         "(RUN/eval-perturb-relative.json)")  # fmt: skip
+    p.add_argument("--j-states", default="own",
+                   help="the states J and J_raw are scored on: own (default): each noisy policy's own J "
+                        "trajectories, fewer and easier states where it falls; clean: every level on the "
+                        "same states, those of the unperturbed policy's J trajectories from the same resets "
+                        "(-clean before .json: RUN/eval-perturb-clean.json); FILE.npz: every level on the "
+                        "observations of a demonstrations file of the run's environment "
+                        "(RUN/eval-perturb-states-<sha256 of the states, 12 hex>.json). The file records the "
+                        "state set, its count and digest")  # fmt: skip
     add_no_progress(p)
     p.set_defaults(func=_cmd_perturb_check)
 

@@ -163,6 +163,35 @@ def test_cli_expert_demos_perturb_check(tmp_path, capsys, monkeypatch):
     assert (
         "--noise-scale 'layer' is not a noise scale; accepted: absolute, relative." in capsys.readouterr().err
     )
+    # --j-states: clean scores every level on the unperturbed policy's states, a demonstrations file on its
+    # observations; each its own file, the default ones kept; a bad value exits 2 before any roll-out
+    assert main([*argv, "--j-states", "clean", "--no-progress"]) == 0
+    assert "every level's J on the same" in capsys.readouterr().out
+    clean = json.loads((out / "eval-perturb-clean.json").read_text())
+    assert clean["j_states"] == "clean" and clean["j_reset_seeds"] == [2_500_000, 2_500_001]
+    assert {r["j_states"] for r in clean["rows"]} == {clean["j_state_count"]} == {rows[0]["j_states"]}
+    assert len({r["j_states_sha256"] for r in clean["rows"]}) == 1
+    assert main([*argv, "--j-states", str(data), "--no-progress"]) == 0
+    capsys.readouterr()
+    (given,) = out.glob("eval-perturb-states-*.json")
+    grec = json.loads(given.read_text())
+    assert grec["j_states"] == "given" and grec["j_states_source"] == str(data)
+    assert (
+        grec["j_state_count"] == len(demos.observations)
+        and given.name == f"eval-perturb-states-{grec['j_states_sha256'][:12]}.json"
+    )
+    before = {f.name: f.read_bytes() for f in out.glob("eval-*.json")}
+    _dataset(env_id="Hopper-v5", observations=np.zeros((7, 11), np.float32)).save(tmp_path / "hop.npz")
+    for value, message in [
+        ("common", "--j-states 'common' is not a state set; accepted: own, clean, or a demonstrations file"),
+        (str(tmp_path / "none.npz"), "does not exist"),
+        (str(tmp_path / "hop.npz"), f"holds states of Hopper-v5, but the run's environment is {ENV}"),
+    ]:
+        assert main([*argv, "--j-states", value, "--no-progress"]) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1, err
+    assert {f.name: f.read_bytes() for f in out.glob("eval-*.json")} == before  # nothing written
+    assert json.loads((out / "eval-perturb.json").read_text()) == record
     # the Minari export (optional extra `minari`, installed by the test extra): the dataset holds the
     # recorded observations and actions; without the package the option exits 2
     from smoothpolicy.algorithms.experts import minari_available
@@ -232,6 +261,10 @@ def test_perturb_parameters_changes_mean_network_only():
         ),
         (["demos", "{tmp}/nowhere", "--out", "{tmp}/x.npz"], "does not exist"),
         (["perturb-check", "{tmp}/nowhere", "--noise", "a,b"], "comma-separated numbers"),
+        (
+            ["perturb-check", "{tmp}/nowhere", "--noise", "0.1", "--j-states", "expert"],
+            "--j-states 'expert' is not a state set",
+        ),
         (["expert", "--env", ENV, "--out", "{tmp}/e", "--steps", "0"], "--steps must be a positive integer"),
         (
             ["expert", "--env", ENV, "--out", "{tmp}/e", "--steps", "1000", "--iterations", "3"],

@@ -286,3 +286,121 @@ def test_j_of_a_noisy_linear_policy_matches_the_closed_form():
         s = level * (_rms(lin.weight) if scale == "relative" else 1.0)
         se = np.sqrt((4 * s**2 * (a @ a) + 2 * d * s**4) / m)  # Var ||a + s z||² = 4 s² ||a||² + 2 d s⁴
         assert abs(np.mean(j2) - want) < 5 * se
+
+
+# --- the state set of perturb-check's J: own (each noisy policy's), clean (the unperturbed policy's), given ---
+def _recording_measure_j(monkeypatch):
+    """Replace the ``measure_j`` the Gymnasium evaluation calls by one that records every state set it is
+    given (then computes J as before): what J was actually scored on, level by level."""
+    from smoothpolicy.evaluation import gym as gym_eval
+
+    seen: list[np.ndarray] = []
+    real = gym_eval.measure_j
+
+    def spy(policy, states, **kw):
+        seen.append(np.array(states, dtype=np.float32, copy=True))
+        return real(policy, states, **kw)
+
+    monkeypatch.setattr(gym_eval, "measure_j", spy)
+    return seen
+
+
+def _old_evaluate_j(policy, seed, j_trajectories, **kw):
+    """J and J_raw of the policy's own J trajectories as the evaluation computed them before
+    ``j_trajectory_states`` existed: one generator (seed + 1) draws the action noise, then the normalized
+    PGD start; J_raw's PGD a generator of seed + 2."""
+    from smoothpolicy.evaluation.splits import GYM_J_OFFSET
+    from smoothpolicy.sim.gym_utils import run_episodes
+
+    gen = torch.Generator().manual_seed(seed + 1)
+    traj = run_episodes(lambda o: policy.unclamped(o), ENV, j_trajectories, seed + GYM_J_OFFSET,
+                        noise_std=policy.net.std().detach(), generator=gen)  # fmt: skip
+    x = np.concatenate(traj.obs)
+    raw = measure_j(policy, x, space="raw", generator=torch.Generator().manual_seed(seed + 2), **kw)
+    return measure_j(policy, x, generator=gen, **kw), raw, len(x)
+
+
+def test_perturb_check_clean_scores_every_level_on_the_unperturbed_policys_states(tmp_path, monkeypatch):
+    from smoothpolicy.evaluation import states_digest
+
+    policy = make_policy("gaussian_mlp", 4, 1, (8,), generator_seed=3)
+    kw = dict(env_id=ENV, eps=0.01, j_steps=2, step_size=0.02, episodes=2, j_trajectories=3, seed=1,
+              progress=False)  # fmt: skip
+    levels = [0.3, 3.0]  # 3.0: the noisy policy falls at once, so its own J trajectories are other states
+    seen = _recording_measure_j(monkeypatch)
+    own = perturb_check(tmp_path, levels, policy=policy, **kw)
+    own_states = seen[::2]  # J then J_raw per level, on the same states
+    assert all(np.array_equal(a, b) for a, b in zip(seen[::2], seen[1::2], strict=True))
+    assert len({len(s) for s in own_states}) > 1  # own: the state count changes with the noise
+    own_file = (tmp_path / "eval-perturb.json").read_bytes()
+    seen.clear()
+    clean = perturb_check(tmp_path, levels, policy=policy, j_states="clean", **kw)
+    assert len(seen) == 2 * len(clean) == 6
+    for s in seen:  # every level, both spaces: exactly the noise-0 policy's own J-trajectory states
+        np.testing.assert_array_equal(s, own_states[0])
+    digest = states_digest(own_states[0])
+    assert {r["j_states_sha256"] for r in clean} == {digest} and {r["j_states"] for r in clean} == {
+        len(own_states[0])
+    }
+    assert all(r["j_state_set"] == "clean" and r["j_trajectories"] == 0 for r in clean)
+    assert clean[0]["return_mean"] == own[0]["return_mean"] and clean[0]["J"] > 0
+    # its own file, recording the state set; the default file is untouched
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["eval-perturb-clean.json", "eval-perturb.json"]
+    assert (tmp_path / "eval-perturb.json").read_bytes() == own_file
+    rec = json.loads((tmp_path / "eval-perturb-clean.json").read_text())
+    assert rec["rows"] == clean and rec["j_states"] == "clean" and rec["j_states_sha256"] == digest
+    assert rec["j_state_count"] == len(own_states[0]) and rec["j_reset_seeds"] == [
+        2_500_000 + k for k in range(3)
+    ]
+    # relative noise names its clean file the same way
+    perturb_check(tmp_path, [0.1], policy=policy, j_states="clean", noise_scale="relative", **kw)
+    assert (tmp_path / "eval-perturb-relative-clean.json").is_file()
+    with pytest.raises(ValueError, match="--j-states 'common' is not a state set; accepted: own, clean"):
+        perturb_check(tmp_path, levels, policy=policy, j_states="common", **kw)
+
+
+def test_perturb_check_own_is_the_evaluation_of_before(tmp_path):
+    """The default state set: the record holds exactly the keys of before the option, and each row's J and
+    J_raw are those of the noisy policy's own J trajectories computed the old way."""
+    policy = make_policy("gaussian_mlp", 4, 1, (8,), generator_seed=3)
+    kw = dict(eps=0.01, j_steps=2, step_size=0.02)
+    rows = perturb_check(tmp_path, [0.3, 3.0], policy=policy, env_id=ENV, episodes=2, j_trajectories=3,
+                         seed=1, progress=False, **kw)  # fmt: skip
+    rec = json.loads((tmp_path / "eval-perturb.json").read_text())
+    assert sorted(rec) == sorted(["env_id", "seed", "split", "episode_seed", "noise_scale", "rows"])
+    old_row_keys = ["noise_std", "return_mean", "return_std", "length_mean", "episodes", "reset_seeds",
+                    "j_state_set", "j_trajectories", "j_reset_seeds", "J", "J_raw", "j_space", "j_states"]  # fmt: skip
+    for row, level in zip(rec["rows"], [0.0, 0.3, 3.0], strict=True):
+        assert sorted(row) == sorted(old_row_keys) and row["j_state_set"] == "own"
+        noisy = policy
+        if level:
+            noisy = _old_perturb_parameters(policy, level, torch.Generator().manual_seed(1))
+        j, j_raw, n = _old_evaluate_j(noisy, gym_episode_seed("test"), 3, steps=2, eps=0.01, step_size=0.02)
+        assert (row["J"], row["J_raw"], row["j_states"]) == (j, j_raw, n)
+    assert rec["rows"] == rows
+
+
+def test_perturb_check_on_given_states_matches_the_closed_form_of_a_noisy_linear_policy(tmp_path):
+    """A linear policy ``μ(s) = a · (s − m) / σ + b`` under relative noise ``a' = a + r · RMS(a) · z`` (``z``
+    the generator's first standard normals): on a fixed state set J (normalized) is ``||a'||`` and J_raw is
+    ``||a' / σ||`` at every level, whatever the states; the file is named by the states' digest."""
+    from smoothpolicy.evaluation import perturb_file_name, states_digest
+
+    policy, A, _ = _linear_policy(4)
+    x = _states(15)
+    levels = [0.2, 1.0]
+    rows = perturb_check(tmp_path, levels, policy=policy, env_id=ENV, eps=0.01, j_steps=100, step_size=5.0,
+                         episodes=1, j_trajectories=1, seed=6, progress=False, noise_scale="relative",
+                         states=x, states_source="hand-made")  # fmt: skip
+    (lin,) = [m for m in policy.net.mean_net.modules() if isinstance(m, torch.nn.Linear)]
+    z = torch.randn(1, 4, generator=torch.Generator().manual_seed(6)).double().numpy()
+    for row, r in zip(rows, [0.0, *levels], strict=True):
+        a = A + r * _rms(lin.weight) * z
+        assert row["J"] == pytest.approx(_smax(a), rel=1e-4)
+        assert row["J_raw"] == pytest.approx(_smax(a / STD), rel=1e-4)
+        assert row["j_states"] == 15 and row["j_state_set"] == "given"
+    name = perturb_file_name("test", "relative", "given", states_digest(x))
+    assert name == f"eval-perturb-relative-states-{states_digest(x)[:12]}.json"
+    assert [f.name for f in tmp_path.iterdir()] == [name]
+    rec = json.loads((tmp_path / name).read_text())
+    assert rec["j_states"] == "given" and rec["j_states_source"] == "hand-made" and rec["j_state_count"] == 15

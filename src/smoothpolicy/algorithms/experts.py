@@ -177,18 +177,43 @@ def perturb_check(
     split: str = "test",
     progress: bool = True,
     noise_scale: str = "absolute",
+    j_states: str = "own",
 ) -> list[dict[str, Any]]:
     """Return and J of the run's policy under parameter noise (:func:`smoothpolicy.evaluation.gym.perturb_check`,
     with GAIL's J settings) on ``split``'s episodes; ``noise_scale`` ``absolute`` (the paper's std) or
-    ``relative`` (std per tensor = level × the tensor's RMS). Writes ``eval-perturb.json`` (``absolute``) or
-    ``eval-perturb-relative.json`` (``eval-<split>-…`` off the test split) in the run folder."""
+    ``relative`` (std per tensor = level × the tensor's RMS). ``j_states``: ``own`` (each noisy policy's own J
+    trajectories, the default), ``clean`` (every level on the unperturbed policy's J-trajectory states) or
+    the path of a demonstrations ``.npz`` (every level on its observations). Writes ``eval-perturb.json``
+    (``absolute``) or ``eval-perturb-relative.json`` (``eval-<split>-…`` off the test split; ``-clean`` or
+    ``-states-<digest>`` before ``.json`` off ``own``) in the run folder."""
     from smoothpolicy.algorithms.gail import GAILConfig
     from smoothpolicy.evaluation.gym import perturb_check as check
 
     cfg = GAILConfig()
+    sets: dict[str, Any] = {"j_states": j_states}
+    if j_states not in ("own", "clean"):
+        sets = {"states": load_j_states(j_states, run_env_id(run_dir)), "states_source": str(j_states)}
     return check(run_dir, noise_levels, policy=load_run_policy(run_dir), env_id=run_env_id(run_dir), eps=cfg.eps,
                  j_steps=cfg.j_steps, step_size=cfg.pgd_step, episodes=episodes, j_trajectories=j_trajectories,
-                 seed=seed, split=split, progress=progress, noise_scale=noise_scale)  # fmt: skip
+                 seed=seed, split=split, progress=progress, noise_scale=noise_scale, **sets)  # fmt: skip
+
+
+def load_j_states(path: str | Path, env_id: str) -> np.ndarray:
+    """The observations of the demonstrations file ``path`` (written by ``smoothpolicy demos``) as the
+    common state set of ``perturb-check --j-states FILE.npz``.
+
+    Raises:
+        UsageError: the file is missing or not a demonstrations file, or was recorded on another environment
+            than ``env_id``.
+    """
+    from smoothpolicy.datasets import DemonstrationDataset
+
+    demos = DemonstrationDataset.load(path)
+    if demos.env_id != env_id:
+        raise UsageError(
+            f"--j-states {str(path)!r} holds states of {demos.env_id}, but the run's environment is {env_id}."
+        )
+    return np.asarray(demos.observations, dtype=np.float32)
 
 
 def demos_command(expert: str | Path, out: str | Path, *, episodes: int | None = None, seed: int = 0,
@@ -213,11 +238,13 @@ def demos_command(expert: str | Path, out: str | Path, *, episodes: int | None =
 
 def perturb_check_command(run: str | Path, noise: str, *, episodes: int = 20, j_trajectories: int = 20,
                           seed: int = 0, split: str = "test", progress: bool = True,
-                          noise_scale: str = "absolute") -> str:  # fmt: skip
+                          noise_scale: str = "absolute", j_states: str = "own") -> str:  # fmt: skip
     """``smoothpolicy perturb-check``: ``noise`` is comma-separated noise levels (standard deviations, or with
-    ``noise_scale="relative"`` ratios to each tensor's RMS); every argument and the run folder's
-    writability are checked first. Returns the table of return and J per level."""
-    from smoothpolicy.evaluation.gym import check_noise_scale
+    ``noise_scale="relative"`` ratios to each tensor's RMS); ``j_states`` ``own``, ``clean`` or a
+    demonstrations ``FILE.npz`` (:func:`perturb_check`); every argument (the states file read and its
+    environment checked) and the run folder's writability are checked first. Returns the table of return
+    and J per level."""
+    from smoothpolicy.evaluation.gym import J_STATE_SETS, check_j_states, check_noise_scale
     from smoothpolicy.evaluation.splits import check_split
     from smoothpolicy.runio import ensure_writable_dir
 
@@ -231,19 +258,27 @@ def perturb_check_command(run: str | Path, noise: str, *, episodes: int = 20, j_
         raise UsageError("--episodes and --j-trajectories must be positive integers.")
     check_split(split)
     check_noise_scale(noise_scale)
+    if not str(j_states).endswith(".npz"):
+        check_j_states(j_states)
     if seed < 0:
         raise UsageError(f"--seed {seed} must be an integer >= 0.")
     if not Path(run).is_dir():  # checked before anything is written: a typo must not leave an empty folder
         raise UsageError(f"run folder {str(run)!r} does not exist; give the folder of an `expert` or "
                          "`train gail|spacil` run.")  # fmt: skip
+    if j_states not in J_STATE_SETS:  # a file: read (and its environment checked) before any roll-out
+        load_j_states(j_states, run_env_id(run))
     ensure_writable_dir(run, "run folder")
     rows = perturb_check(run, levels, episodes=episodes, j_trajectories=j_trajectories, seed=seed,
-                         split=split, progress=progress, noise_scale=noise_scale)  # fmt: skip
+                         split=split, progress=progress, noise_scale=noise_scale, j_states=j_states)  # fmt: skip
     lines = [f"{split} split; J in normalized (per-dimension-std) units, J_raw in raw observation units"]
     head = "noise std"
     if noise_scale == "relative":
         lines[0] += "; relative noise: std of each tensor = level × its RMS (all-zero tensors unperturbed)"
         head = "noise/RMS"
+    if j_states != "own":
+        where = "the unperturbed policy's J trajectories" if j_states == "clean" else str(j_states)
+        lines[0] += (f"; every level's J on the same {rows[0]['j_states']} states ({where}, sha256 "
+                     f"{rows[0]['j_states_sha256'][:12]})")  # fmt: skip
     lines += [f"{head:>10} {'return':>18} {'J':>12} {'J_raw':>12}"]
     lines += [
         f"{r['noise_std']:>10g} {r['return_mean']:>10.2f} ± {r['return_std']:<7.2f} {r['J']:>12.4g}"

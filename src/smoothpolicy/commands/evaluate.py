@@ -44,13 +44,15 @@ def run_compare(runs: Sequence[str], out: str, settings, *, zeta: float = 0.01, 
 
 
 def run_perturb_check(run: str, noise: str, *, episodes: int = 20, j_trajectories: int = 20, seed: int = 0,
-                      split: str = "test", progress: bool = True, noise_scale: str = "absolute") -> int:  # fmt: skip
-    """``smoothpolicy perturb-check RUN --noise S1,S2,... [--noise-scale absolute|relative]``: prints the table
-    of return and J per level."""
+                      split: str = "test", progress: bool = True, noise_scale: str = "absolute",
+                      j_states: str = "own") -> int:  # fmt: skip
+    """``smoothpolicy perturb-check RUN --noise S1,S2,... [--noise-scale absolute|relative]
+    [--j-states own|clean|FILE.npz]``: prints the table of return and J per level."""
     from smoothpolicy.algorithms.experts import perturb_check_command
 
     print(perturb_check_command(run, noise, episodes=episodes, j_trajectories=j_trajectories, seed=seed,
-                                split=split, progress=progress, noise_scale=noise_scale))  # fmt: skip
+                                split=split, progress=progress, noise_scale=noise_scale,
+                                j_states=j_states))  # fmt: skip
     return 0
 
 

@@ -23,14 +23,18 @@ from smoothpolicy.evaluation.compare import (
 )
 from smoothpolicy.evaluation.failure import FailureRule, failure_rule
 from smoothpolicy.evaluation.gym import (
+    J_STATE_SETS,
     NOISE_SCALES,
+    check_j_states,
     check_noise_scale,
     evaluate_gym_policy,
+    j_trajectory_states,
     measure_j,
     parameter_noise_stds,
     perturb_check,
     perturb_file_name,
     perturb_parameters,
+    states_digest,
 )
 from smoothpolicy.evaluation.model_check import evaluate_on_model
 from smoothpolicy.evaluation.protocol import (
@@ -78,6 +82,7 @@ from smoothpolicy.evaluation.stats import (
 __all__ = [
     "DEFAULT_DISTURBANCES",
     "DEFAULT_SPLIT",
+    "J_STATE_SETS",
     "MODES",
     "NOISE_SCALES",
     "PAIRED_STATISTICS",
@@ -90,6 +95,7 @@ __all__ = [
     "baseline_file_name",
     "bootstrap_ci",
     "cached_baseline",
+    "check_j_states",
     "check_noise_scale",
     "check_paired",
     "check_split",
@@ -111,6 +117,7 @@ __all__ = [
     "evaluation_problems",
     "failure_rule",
     "gym_episode_seed",
+    "j_trajectory_states",
     "load_or_compute_baseline",
     "load_run",
     "measure_j",
@@ -127,5 +134,6 @@ __all__ = [
     "smoothness_summary",
     "stability_threshold",
     "stable_mask",
+    "states_digest",
     "verdict_sentence",
 ]

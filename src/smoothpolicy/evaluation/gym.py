@@ -73,6 +73,45 @@ def measure_j(
     return smoothness_metric(policy.unclamped, obs, space=space, std=std, **kw)  # type: ignore[arg-type]
 
 
+def j_trajectory_states(
+    policy: ControlPolicy,
+    env_id: str,
+    j_trajectories: int,
+    seed: int,
+    *,
+    generator: torch.Generator | None = None,
+    progress: bool = False,
+) -> np.ndarray:
+    """The raw observations ``(n, obs_dim)`` of ``policy``'s own J trajectories: ``j_trajectories`` roll-outs
+    of the stochastic policy (``a ~ π``) from ``reset(seed=seed + GYM_J_OFFSET + k)``, the action noise drawn
+    from ``generator`` (default: seeded ``seed + 1``, the generator :func:`evaluate_gym_policy` uses), so
+    these are exactly the states :func:`evaluate_gym_policy` scores J on without ``states``."""
+    from smoothpolicy.sim.gym_utils import run_episodes
+
+    gen = torch.Generator().manual_seed(seed + 1) if generator is None else generator
+    traj = run_episodes(
+        lambda o: policy.unclamped(o),
+        env_id,
+        j_trajectories,
+        seed + GYM_J_OFFSET,
+        noise_std=policy.net.std().detach(),
+        generator=gen,
+        progress=progress,
+    )
+    return np.concatenate(traj.obs)
+
+
+def states_digest(states: np.ndarray) -> str:
+    """SHA-256 (hex) of ``states`` as C-ordered float32 bytes with its shape: the identity of a state set
+    in a record (two levels scored on the same states have the same digest)."""
+    import hashlib
+
+    arr = np.ascontiguousarray(np.asarray(states, dtype=np.float32))
+    h = hashlib.sha256(repr(arr.shape).encode())
+    h.update(arr.tobytes())
+    return h.hexdigest()
+
+
 def evaluate_gym_policy(
     policy: ControlPolicy,
     env_id: str,
@@ -118,16 +157,9 @@ def evaluate_gym_policy(
     if j_trajectories > 0 or states is not None:
         gen = torch.Generator().manual_seed(seed + 1)
         if states is None:
-            traj = run_episodes(
-                lambda o: policy.unclamped(o),
-                env_id,
-                j_trajectories,
-                seed + GYM_J_OFFSET,
-                noise_std=net.std().detach(),
-                generator=gen,
-                progress=progress,
+            states = j_trajectory_states(
+                policy, env_id, j_trajectories, seed, generator=gen, progress=progress
             )
-            states = np.concatenate(traj.obs)
             out.update(
                 j_state_set="own",
                 j_trajectories=int(j_trajectories),
@@ -204,6 +236,24 @@ def perturb_parameters(
     return noisy
 
 
+J_STATE_SETS = ("own", "clean")
+DEFAULT_J_STATES = "own"
+
+
+def check_j_states(j_states: str) -> str:
+    """``j_states`` itself if it is one of :data:`J_STATE_SETS`.
+
+    Raises:
+        UsageError: one sentence naming the value and the accepted ones.
+    """
+    if j_states not in J_STATE_SETS:
+        raise UsageError(
+            f"--j-states {j_states!r} is not a state set; accepted: own, clean, or a demonstrations file "
+            "FILE.npz (written by `smoothpolicy demos`)."
+        )
+    return j_states
+
+
 def perturb_check(
     run_dir: str | Path,
     noise_levels: list[float],
@@ -220,10 +270,13 @@ def perturb_check(
     progress: bool = True,
     states: np.ndarray | None = None,
     noise_scale: str = DEFAULT_NOISE_SCALE,
+    j_states: str = DEFAULT_J_STATES,
+    states_source: str | None = None,
 ) -> list[dict[str, Any]]:
     """Return and J of ``policy`` with Gaussian noise of each level in ``noise_levels`` added to its
     parameters (0 is always included first); writes ``RUN/eval-perturb.json`` (``absolute``) or
-    ``RUN/eval-perturb-relative.json`` (``relative``), ``eval-<split>-…`` for a split other than test.
+    ``RUN/eval-perturb-relative.json`` (``relative``), ``eval-<split>-…`` for a split other than test, with
+    ``-clean`` or ``-states-<digest>`` before ``.json`` for the other state sets (:func:`perturb_file_name`).
 
     ``noise_scale`` (:func:`perturb_parameters`): ``absolute``, a level is the noise std of every parameter
     (SPaCIL Table 4); ``relative``, a level is the ratio of each tensor's noise std to its RMS, so a wide
@@ -232,12 +285,44 @@ def perturb_check(
     rule for all-zero tensors (``zero_tensors``).
 
     ``seed`` seeds the parameter noise; the episodes and J trajectories are those of ``split``
-    (:func:`~smoothpolicy.evaluation.gym_episode_seed`), the same for every level. ``states``: score J on
-    this common state set instead (see :func:`evaluate_gym_policy`).
+    (:func:`~smoothpolicy.evaluation.gym_episode_seed`), the same for every level.
+
+    The states J is scored on (``J`` in the normalized space and ``J_raw`` in raw units, both on the same
+    states):
+
+    * ``j_states="own"`` (default; the record is that of before the option, bit for bit): each noisy policy's
+      own stochastic J trajectories, so a policy that falls early is scored on fewer, easier states and J is
+      not comparable across levels.
+    * ``j_states="clean"``: every level on the common state set of the *unperturbed* policy's J trajectories
+      from the same seeded resets (:func:`j_trajectory_states`, the states of the ``own`` noise-0 row), rolled
+      out once. The noise-0 row's J differs from the ``own`` one only by the PGD start (a fresh generator).
+    * ``states`` (an ``(n, obs_dim)`` array, e.g. an expert's demonstrations; ``j_states`` left at ``own``):
+      every level on these; ``states_source`` (e.g. the file) is recorded.
+
+    Off ``own`` the record adds ``j_states`` (``clean`` or ``given``), ``j_state_count``, ``j_states_sha256``
+    (:func:`states_digest`) and, for ``clean``, the trajectories' ``j_trajectories`` and ``j_reset_seeds``;
+    each row adds ``j_states_sha256`` of the states it was scored on (``j_state_set`` ``clean`` or ``given``).
     """
     check_noise_scale(noise_scale)
+    check_j_states(j_states)
+    if states is not None and j_states != DEFAULT_J_STATES:
+        raise ValueError("give either states or j_states='clean', not both.")
     base = gym_episode_seed(check_split(split))
     levels = [0.0] + [float(v) for v in noise_levels if float(v) != 0.0]
+    state_set = "given" if states is not None else j_states
+    extra: dict[str, Any] = {}
+    if state_set == "clean":
+        states = j_trajectory_states(policy, env_id, j_trajectories, base, progress=progress)
+        extra.update(
+            j_trajectories=int(j_trajectories),
+            j_reset_seeds=[base + GYM_J_OFFSET + k for k in range(int(j_trajectories))],
+        )
+    elif state_set == "given" and states_source is not None:
+        extra["j_states_source"] = str(states_source)
+    digest = None
+    if states is not None:
+        states = np.asarray(states, dtype=np.float32).reshape(-1, policy.spec.obs_dim)
+        digest = states_digest(states)
     rows = []
     for level in levels:
         gen = torch.Generator().manual_seed(seed)
@@ -247,6 +332,8 @@ def perturb_check(
             j_steps=j_steps, step_size=step_size, progress=progress, states=states,
         )  # fmt: skip
         row = {"noise_std": level, **res}
+        if digest is not None:
+            row.update(j_state_set=state_set, j_states_sha256=digest)
         if noise_scale == "relative":
             row["param_noise_std"] = parameter_noise_stds(policy, level, noise_scale)
         rows.append(row)
@@ -259,28 +346,50 @@ def perturb_check(
     }
     if noise_scale == "relative":
         record["zero_tensors"] = ZERO_TENSOR_RULE
+    if digest is not None:
+        record.update(j_states=state_set, j_state_count=len(states), j_states_sha256=digest, **extra)
     record["rows"] = rows
-    atomic_write_json(Path(run_dir) / perturb_file_name(split, noise_scale), record)
+    atomic_write_json(Path(run_dir) / perturb_file_name(split, noise_scale, state_set, digest), record)
     return rows
 
 
-def perturb_file_name(split: str = DEFAULT_SPLIT, noise_scale: str = DEFAULT_NOISE_SCALE) -> str:
+def perturb_file_name(
+    split: str = DEFAULT_SPLIT,
+    noise_scale: str = DEFAULT_NOISE_SCALE,
+    j_states: str = DEFAULT_J_STATES,
+    digest: str | None = None,
+) -> str:
     """``eval-perturb.json`` (``absolute``) or ``eval-perturb-relative.json``, with ``<split>-`` after
-    ``eval-`` for a split other than test (:func:`smoothpolicy.runs.eval_file_name`)."""
+    ``eval-`` for a split other than test (:func:`smoothpolicy.runs.eval_file_name`), and ``-clean``
+    (``j_states="clean"``) or ``-states-<first 12 hex of digest>`` (``j_states="given"``) after the noise
+    scale, so no state set overwrites another's file."""
     name = "perturb" if check_noise_scale(noise_scale) == "absolute" else "perturb-relative"
+    if j_states == "clean":
+        name += "-clean"
+    elif j_states == "given":
+        if not digest:
+            raise ValueError("a given state set's file name needs its digest (states_digest).")
+        name += f"-states-{digest[:12]}"
+    else:
+        check_j_states(j_states)
     return eval_file_name(name, split=split)
 
 
 __all__ = [
     "DEFAULT_J_SPACE",
+    "DEFAULT_J_STATES",
     "DEFAULT_NOISE_SCALE",
+    "J_STATE_SETS",
     "NOISE_SCALES",
     "ZERO_TENSOR_RULE",
+    "check_j_states",
     "check_noise_scale",
     "evaluate_gym_policy",
+    "j_trajectory_states",
     "measure_j",
     "parameter_noise_stds",
     "perturb_check",
     "perturb_file_name",
     "perturb_parameters",
+    "states_digest",
 ]
