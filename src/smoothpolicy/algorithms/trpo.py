@@ -75,7 +75,9 @@ class TRPOConfig:
             folds the whole batch in after sampling and updates policy and value on the batch normalized
             with the new statistics (so the policy of the step is not quite the one that sampled);
             ``"while_sampling"`` folds each step's observations in before the policy acts on them and
-            updates on the observations normalized as the policy saw them (sb3's ``VecNormalize``).
+            updates on the observations normalized as the policy saw them (sb3's ``VecNormalize``),
+            bootstrapping with each next observation as the policy sees it one step later
+            (:func:`seen_next_features`; before that fix, with the end-of-batch statistics).
         init: network initialization: ``"paper"`` (B.1.1: U(±1/√fan_in), last layer ×0.1 with zero
             bias), ``"uniform"`` (U(±1/√fan_in) everywhere: PyTorch's ``nn.Linear`` initialization, i.e.
             sb3-contrib with ``ortho_init=False``), ``"orthogonal"`` (SB3's ``ortho_init=True``:
@@ -600,18 +602,22 @@ def sample_actions(
     policy: ControlPolicy,
     generator: torch.Generator,
     seen: list[tuple[np.ndarray, torch.Tensor]] | None = None,
+    seen_stats: list[tuple[torch.Tensor, torch.Tensor]] | None = None,
 ) -> Callable[[np.ndarray], np.ndarray]:
     """``obs: (b, obs_dim) -> act: (b, act_dim)`` drawn from the Gaussian policy with ``generator``.
 
     With a list ``seen``, every call first folds ``obs`` into the policy's normalizer (if it has one) and
     appends ``(obs, features)``, the normalized input the policy acted on (sb3's ``VecNormalize``
-    order: :attr:`TRPOConfig.normalizer_update` ``"while_sampling"``)."""
+    order: :attr:`TRPOConfig.normalizer_update` ``"while_sampling"``); with a list ``seen_stats`` too, it
+    appends the normalizer's ``(mean, var)`` after the fold (what :func:`seen_next_features` needs)."""
     net = policy.net
 
     def act_fn(obs: np.ndarray) -> np.ndarray:
         with torch.no_grad():
             if seen is not None and policy.normalizer is not None:
                 policy.normalizer.update(torch.as_tensor(obs))
+                if seen_stats is not None:
+                    seen_stats.append((policy.normalizer.mean.clone(), policy.normalizer.var.clone()))
             feats = policy.features(torch.as_tensor(obs, dtype=torch.float32))
             if seen is not None:
                 seen.append((np.array(obs, dtype=np.float64), feats))
@@ -633,6 +639,43 @@ def seen_features(seen: list[tuple[np.ndarray, torch.Tensor]], batch_obs: np.nda
     if not np.array_equal(obs_flat, batch_obs):
         raise RuntimeError("the observations the policy acted on are not the batch's, in its order.")
     return feats.transpose(0, 1).reshape(n, -1).contiguous()
+
+
+def seen_next_features(
+    policy: ControlPolicy,
+    seen_stats: list[tuple[torch.Tensor, torch.Tensor]],
+    next_obs: np.ndarray,
+    last_obs: np.ndarray,
+) -> torch.Tensor:
+    """The features of a ``"while_sampling"`` batch's next observations ``next_obs: (n, obs_dim)`` (batch
+    order) as the policy sees them one step later: step t's next observation normalized with the
+    statistics of step t + 1 (:func:`sample_actions`' ``seen_stats``, ``(T,)`` of ``(mean, var)``), the
+    last step's with the statistics after also folding in ``last_obs: (num_envs, obs_dim)``, the
+    observations the next batch starts from (which the normalizer takes in at that batch's first step).
+    That is sb3's rollout: V(s_{t+1}) is the value stored at step t + 1, a time limit's final
+    observation is normalized by ``VecNormalize`` after the step's fold, and the last value is that of
+    the new observations after their fold. Inside an episode a row equals :func:`seen_features`' next
+    row exactly. ``(n, obs_dim)``; without a normalizer, ``next_obs`` as float32."""
+    import copy
+
+    obs32 = torch.as_tensor(next_obs, dtype=torch.float32)
+    if policy.normalizer is None:
+        return obs32
+    steps, n_env = len(seen_stats), len(last_obs)
+    if steps * n_env != len(next_obs):
+        raise RuntimeError(f"{len(next_obs)} next observations for {steps} steps of {n_env} copies.")
+    final = copy.deepcopy(policy.normalizer)
+    final.update(torch.as_tensor(last_obs))
+    stats = [*seen_stats[1:], (final.mean, final.var)]
+    norm = copy.deepcopy(policy.normalizer)
+    obs = obs32.reshape(n_env, steps, -1)  # batch order: environment by environment
+    out = torch.empty_like(obs)
+    with torch.no_grad():
+        for t, (mean, var) in enumerate(stats):
+            norm.mean.copy_(mean)
+            norm.var.copy_(var)
+            out[:, t] = norm(obs[:, t])
+    return out.reshape(len(next_obs), -1)
 
 
 def mean_action(policy: ControlPolicy) -> Callable[[torch.Tensor], torch.Tensor]:
@@ -844,7 +887,8 @@ def train_with_hooks(
     seen: list[tuple[np.ndarray, torch.Tensor]] | None = (
         [] if cfg.normalizer_update == "while_sampling" else None
     )
-    act_fn = sample_actions(policy, gen, seen)
+    seen_stats: list[tuple[torch.Tensor, torch.Tensor]] = []
+    act_fn = sample_actions(policy, gen, seen, seen_stats)
     bar = progress_bar(
         range(start, cfg.iterations), desc=f"{run.algorithm} {cfg.env_id}", disable=not progress, leave=True
     )
@@ -853,6 +897,7 @@ def train_with_hooks(
             t0 = time.perf_counter()
             if seen is not None:
                 seen.clear()
+                seen_stats.clear()
             batch = sampler.sample(act_fn, cfg.batch_size)
             t1 = time.perf_counter()
             if policy.normalizer is not None and seen is None:
@@ -861,7 +906,11 @@ def train_with_hooks(
             with torch.no_grad():
                 reward = hooks.reward(batch, obs)
                 feats = policy.features(obs) if seen is None else seen_features(seen, batch.obs)
-                next_feats = policy.features(torch.as_tensor(batch.next_obs, dtype=torch.float32))
+                next_feats = (
+                    policy.features(torch.as_tensor(batch.next_obs, dtype=torch.float32))
+                    if seen is None
+                    else seen_next_features(policy, seen_stats, batch.next_obs, sampler.obs)
+                )
                 v, v_next = (
                     value(feats).squeeze(-1).double().numpy(),
                     value(next_feats).squeeze(-1).double().numpy(),
