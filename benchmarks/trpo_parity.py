@@ -7,7 +7,9 @@ Arms (``--arms``):
   at 1e-3, 400-300 / 100-100 tanh, log-std 0, observation normalization.
 - ``ours-sb3``: the same with :data:`smoothpolicy.algorithms.trpo.SB3_MATCHING` (KL averaged over the
   action dimensions, KL(new‖old) in the line search, per-step normalizer, PyTorch-default init, Adam ε
-  1e-5): one update of it equals sb3-contrib's ``train()`` (tests/algorithms/test_trpo_parity.py).
+  1e-5): one update of it equals sb3-contrib's ``train()`` (tests/algorithms/test_trpo_parity.py), and its
+  rollout's normalized observations and bootstraps equal sb3's (tests/algorithms/test_trpo_sampling.py).
+  Curves of this arm from before that fix are set aside (``*-stale``) and rerun.
 - ``sb3``: sb3-contrib's TRPO with the same hyperparameters (:func:`sb3_reference`, ``ortho_init=False``),
   the comparison behind docs/RESULTS.md's 53 %.
 - ``sb3-zoo``: sb3-contrib's TRPO with rl-baselines3-zoo's tuned MuJoCo hyperparameters (2 copies × 1024
@@ -49,6 +51,9 @@ import numpy as np
 import torch
 
 ARMS = ("ours", "ours-sb3", "sb3", "sb3-zoo")
+# ``ours-sb3`` runs before the fix of its V(s_{t+1}) (trpo.seen_next_features, docs/BENCHMARKS.md "Learning
+# curves: what differs outside the update") carry no "revision"; they are moved aside and rerun.
+OURS_SB3_REVISION = 2
 EVAL_SEED = 10**7  # the evaluation episodes' starts: env.reset(seed=EVAL_SEED + k), the same for every arm
 BOOT_RESAMPLES, BOOT_SEED = 10_000, 20_240_601
 
@@ -393,6 +398,18 @@ def markdown(summaries: list[dict[str, Any]]) -> str:
 # --------------------------------------------------------------------------------------------------
 
 
+def _set_aside_stale(out: Path, setting: Setting, arm: str, seed: int, path: Path) -> None:
+    """Rename a stale ``ours-sb3`` curve and its run folder (``*-stale``; nothing deleted) so it is rerun."""
+    folder = out / "runs" / f"{setting.name}-{arm}-seed{seed}"
+    for old in (path, folder):
+        if old.exists():
+            new = old.with_name(f"{old.stem}-stale{old.suffix}")
+            if new.exists():
+                _fail(f"{old} is from before the ours-sb3 fix and {new} exists already; move one away.")
+            old.rename(new)
+    print(f"{path.name}: from before the ours-sb3 V(s_t+1) fix; set aside as *-stale, rerunning", flush=True)
+
+
 def _fail(msg: str) -> None:
     print(f"error: {msg}", file=sys.stderr)
     raise SystemExit(2)
@@ -487,10 +504,15 @@ def main(argv: list[str] | None = None) -> None:
             for arm in setting.arms:
                 path = out / "curves" / f"{setting.name}-{arm}-seed{seed}.json"
                 if path.exists():
-                    results[(arm, seed)] = json.loads(path.read_text())
-                    continue
+                    cached = json.loads(path.read_text())
+                    if arm != "ours-sb3" or cached.get("revision") == OURS_SB3_REVISION:
+                        results[(arm, seed)] = cached
+                        continue
+                    _set_aside_stale(out, setting, arm, seed, path)
                 t0 = time.perf_counter()
                 res = (run_ours if arm.startswith("ours") else run_sb3)(setting, arm, seed, out)
+                if arm == "ours-sb3":
+                    res["revision"] = OURS_SB3_REVISION
                 res.update(
                     arm=arm,
                     seed=seed,
