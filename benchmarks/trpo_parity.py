@@ -509,6 +509,14 @@ def main(argv: list[str] | None = None) -> None:
                         results[(arm, seed)] = cached
                         continue
                     _set_aside_stale(out, setting, arm, seed, path)
+                if arm == "ours-sb3":  # an interrupted run resumes only if it was started after the fix
+                    folder = out / "runs" / f"{setting.name}-{arm}-seed{seed}"
+                    marker = folder.with_name(folder.name + ".revision")
+                    started = marker.read_text().strip() if marker.exists() else None
+                    if folder.exists() and started != str(OURS_SB3_REVISION):
+                        _set_aside_stale(out, setting, arm, seed, path)
+                    folder.parent.mkdir(parents=True, exist_ok=True)
+                    atomic_write_bytes(marker, f"{OURS_SB3_REVISION}\n".encode())
                 t0 = time.perf_counter()
                 res = (run_ours if arm.startswith("ours") else run_sb3)(setting, arm, seed, out)
                 if arm == "ours-sb3":
