@@ -124,18 +124,6 @@ def ray_cluster():
         ray.shutdown()
 
 
-def _jobs_helpers():
-    """``run_files`` and ``metric_rows`` of tests/test_reproduce_jobs.py (one comparison for both tests)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(
-        "_reproduce_jobs", Path(__file__).with_name("test_reproduce_jobs.py")
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.run_files, module.metric_rows
-
-
 def _children() -> dict[int, str]:
     """pid -> command line of every ``smoothpolicy.reproduce.child`` process."""
     out = {}
@@ -190,7 +178,7 @@ class _Killer(threading.Thread):
 
 @pytest.mark.slow
 def test_steps_as_ray_tasks_give_the_sequential_files_and_survive_a_killed_worker(
-    tmp_path, capsys, ray_cluster
+    tmp_path, capsys, ray_cluster, run_comparison
 ):
     """The tiny experiment, sequential on this machine and as Ray tasks (its training's worker killed once,
     its evaluation's process killed once): the same policies, configs (but where they ran), evaluations and
@@ -214,7 +202,7 @@ def test_steps_as_ray_tasks_give_the_sequential_files_and_survive_a_killed_worke
     assert f"{train.name}: its Ray worker died (WorkerCrashedError); running it once more" in out
     assert f"{ev.name}: its process died (exit -9); running it once more" in out
 
-    run_files, metric_rows = _jobs_helpers()
+    run_files, metric_rows = run_comparison
     a, b = run_files(seq), run_files(ray_root)
     assert (
         a.keys() == b.keys() and any(k.name == "policy.pt" for k in a) and any("eval-" in k.name for k in a)

@@ -10,7 +10,6 @@ check pins a probe task to each node.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
@@ -24,16 +23,6 @@ from smoothpolicy.reproduce.runner import RESOURCE_FIELDS
 def _argv(root: Path, *extra: str) -> list[str]:
     return ["reproduce", "veronica-cartpole", "--preset", "tiny", "--seeds", "0",
             "--runs", str(root / "runs"), "--reports", str(root / "rep"), *extra]  # fmt: skip
-
-
-def _jobs_helpers():
-    """``run_files`` and ``metric_rows`` of tests/test_reproduce_jobs.py (one comparison for every executor)."""
-    spec = importlib.util.spec_from_file_location(
-        "_reproduce_jobs", Path(__file__).with_name("test_reproduce_jobs.py")
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.run_files, module.metric_rows
 
 
 @pytest.fixture
@@ -56,7 +45,9 @@ def two_node_cluster():
 
 
 @pytest.mark.slow
-def test_steps_run_on_the_worker_nodes_and_give_the_sequential_files(tmp_path, capsys, two_node_cluster):
+def test_steps_run_on_the_worker_nodes_and_give_the_sequential_files(
+    tmp_path, capsys, two_node_cluster, run_comparison
+):
     ray, cluster, worker_nodes = two_node_cluster
     head = ray.get_runtime_context().get_node_id()
     assert head not in worker_nodes and len(worker_nodes) == 2
@@ -67,7 +58,7 @@ def test_steps_run_on_the_worker_nodes_and_give_the_sequential_files(tmp_path, c
     assert main(_argv(ray_root, "--backend", "ray", "--address", cluster.address)) == 0
     capsys.readouterr()
 
-    run_files, metric_rows = _jobs_helpers()
+    run_files, metric_rows = run_comparison
     a, b = run_files(seq), run_files(ray_root)
     assert a.keys() == b.keys() and any(k.name == "policy.pt" for k in a)
     assert not [k for k in a if a[k] != b[k] and k.name not in ("metrics.jsonl", "config.json")]
