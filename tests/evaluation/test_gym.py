@@ -124,6 +124,7 @@ def test_perturb_check_uses_the_split_resets(tmp_path):
     for rec in (val, test):  # the recorded resets are the ones rolled out
         direct = [_direct_return(policy, s) for s in rec["reset_seeds"]]
         assert rec["return_mean"] == pytest.approx(float(np.mean(direct)), rel=1e-6)
+        assert rec["returns"] == pytest.approx(direct, rel=1e-6)  # per episode, in reset order
     assert val["J"] != test["J"]  # different states
 
 
@@ -360,7 +361,8 @@ def test_perturb_check_clean_scores_every_level_on_the_unperturbed_policys_state
 
 
 def test_perturb_check_own_is_the_evaluation_of_before(tmp_path):
-    """The default state set: the record holds exactly the keys of before the option, and each row's J and
+    """The default state set: the record holds exactly the keys of before the option (and the per-episode
+    ``returns`` added since), and each row's J and
     J_raw are those of the noisy policy's own J trajectories computed the old way."""
     policy = make_policy("gaussian_mlp", 4, 1, (8,), generator_seed=3)
     kw = dict(eps=0.01, j_steps=2, step_size=0.02)
@@ -368,7 +370,7 @@ def test_perturb_check_own_is_the_evaluation_of_before(tmp_path):
                          seed=1, progress=False, **kw)  # fmt: skip
     rec = json.loads((tmp_path / "eval-perturb.json").read_text())
     assert sorted(rec) == sorted(["env_id", "seed", "split", "episode_seed", "noise_scale", "rows"])
-    old_row_keys = ["noise_std", "return_mean", "return_std", "length_mean", "episodes", "reset_seeds",
+    old_row_keys = ["noise_std", "return_mean", "return_std", "length_mean", "episodes", "reset_seeds", "returns",
                     "j_state_set", "j_trajectories", "j_reset_seeds", "J", "J_raw", "j_space", "j_states"]  # fmt: skip
     for row, level in zip(rec["rows"], [0.0, 0.3, 3.0], strict=True):
         assert sorted(row) == sorted(old_row_keys) and row["j_state_set"] == "own"

@@ -134,7 +134,9 @@ def evaluate_gym_policy(
             ``j_trajectories`` is not rolled out.
 
     Returns:
-        ``return_mean``, ``return_std``, ``length_mean``, ``episodes``, ``reset_seeds`` (of the episodes)
+        ``return_mean``, ``return_std``, ``length_mean``, ``episodes``, ``reset_seeds`` (of the episodes),
+        ``returns`` (per episode, in the order of ``reset_seeds``: runs evaluated on one split pair episode
+        by episode)
         and, with ``j_trajectories > 0`` or ``states``: ``J`` (``normalized`` space, as before the option),
         ``J_raw`` (``raw`` space), ``j_space`` (the space of ``J``), ``j_state_set`` (``own``: the policy's J
         trajectories, whose reset seeds are ``j_reset_seeds``; ``given``: ``states``), ``j_trajectories``,
@@ -153,6 +155,7 @@ def evaluate_gym_policy(
         length_mean=float(ep.lengths.mean()),
         episodes=int(episodes),
         reset_seeds=[int(seed) + k for k in range(int(episodes))],
+        returns=[float(r) for r in ep.returns],
     )
     if j_trajectories > 0 or states is not None:
         gen = torch.Generator().manual_seed(seed + 1)
