@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -375,21 +376,326 @@ def perturb_file_name(
     return eval_file_name(name, split=split)
 
 
+# ------------------------------------------------------------------ normalized score and the random policy
+RANDOM_POLICY_EPISODES = 100  # the papers' 100 test episodes
+
+
+def normalized_score(
+    returns: float | np.ndarray, expert_return: float, random_return: float
+) -> float | np.ndarray:
+    """The normalized score ``(R − R_random) / (R_expert − R_random)``: 0 is the uniformly random policy,
+    1 the expert (negative below random, above 1 beyond the expert).
+
+    Args:
+        returns: a return ``R``, or ``(n,)`` returns (e.g. one per training seed).
+        expert_return: ``R_expert`` (the expert's return on the same split).
+        random_return: ``R_random`` (:func:`random_policy_return` on the same split).
+
+    Returns:
+        A float for a scalar ``returns``, else an ``(n,)`` float64 array.
+
+    Raises:
+        ValueError: ``R_expert`` or ``R_random`` is not finite, or ``R_expert == R_random`` (the score is
+            undefined: there is no scale between the two references).
+    """
+    e, r = float(expert_return), float(random_return)
+    if not (math.isfinite(e) and math.isfinite(r)):
+        raise ValueError(f"the normalized score needs finite references, got R_expert={e}, R_random={r}.")
+    if e == r:
+        raise ValueError(f"the normalized score is undefined when R_expert == R_random (both {e}).")
+    out = (np.asarray(returns, dtype=float) - r) / (e - r)
+    return float(out) if out.ndim == 0 else out
+
+
+def random_policy_return(
+    env_id: str,
+    *,
+    episodes: int = RANDOM_POLICY_EPISODES,
+    split: str = DEFAULT_SPLIT,
+    action_seed: int | None = None,
+) -> dict[str, Any]:
+    """``R_random``: the return of a uniformly random policy over ``episodes`` episodes of ``split``.
+
+    Episode ``k`` starts from ``reset(seed=gym_episode_seed(split) + k)``, the resets of
+    :func:`evaluate_gym_policy` on that split; the episodes run one after the other (one environment), and
+    every action is drawn uniformly from the action box by one ``numpy.random.default_rng(action_seed)``
+    (default: the split's base reset seed), one ``uniform(low, high, (act_dim,))`` per step — the draws of
+    ``env.action_space.sample()`` after ``env.action_space.seed(action_seed)``.
+
+    Returns:
+        ``env_id``, ``split``, ``policy`` (``"uniform"``), ``return_mean``, ``return_std`` (over episodes,
+        ddof 0), ``length_mean``, ``returns`` and ``reset_seeds`` (``(episodes,)`` each, episode order),
+        ``episodes``, ``action_seed``.
+
+    Raises:
+        ValueError: the action space is not bounded on every side.
+    """
+    from smoothpolicy.sim.gym_utils import env_info, run_episodes
+
+    base = gym_episode_seed(check_split(split))
+    a_seed = base if action_seed is None else int(action_seed)
+    info = env_info(env_id)
+    low, high = np.asarray(info.act_low, dtype=np.float64), np.asarray(info.act_high, dtype=np.float64)
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+        raise ValueError(f"{env_id} has an unbounded action space; a uniform random policy needs a box.")
+    rng = np.random.default_rng(a_seed)
+
+    def act(obs: torch.Tensor) -> torch.Tensor:
+        draws = [rng.uniform(low, high, size=low.shape) for _ in range(obs.shape[0])]
+        return torch.as_tensor(np.stack(draws), dtype=torch.float64)
+
+    ep = run_episodes(act, env_id, episodes, base, num_envs=1)
+    return {
+        "env_id": env_id,
+        "split": split,
+        "policy": "uniform",
+        "return_mean": float(ep.returns.mean()),
+        "return_std": float(ep.returns.std()),
+        "length_mean": float(ep.lengths.mean()),
+        "returns": [float(r) for r in ep.returns],
+        "episodes": int(episodes),
+        "reset_seeds": [base + k for k in range(int(episodes))],
+        "action_seed": a_seed,
+    }
+
+
+# ------------------------------------------------------------------ GAIL vs SPaCIL over training seeds
+IMITATION_J_TARGET = 0.75  # issue 17: SPaCIL's J at most 0.75 × GAIL's, at a return not significantly below
+IMITATION_METHODS = ("GAIL", "SPaCIL")
+
+
+def _over_seeds(values: dict[int, float], resamples: int, seed: int) -> dict[str, Any] | None:
+    """Mean, std (ddof 0) and the 95 % bootstrap interval of the mean over seeds (``None``: no value; the
+    interval is ``None`` below 2 seeds)."""
+    from smoothpolicy.evaluation.stats import bootstrap_ci
+
+    if not values:
+        return None
+    seeds = sorted(values)
+    v = np.asarray([values[s] for s in seeds], dtype=float)
+    ci = bootstrap_ci(v, "task_error_mean", resamples=resamples, seed=seed) if v.size >= 2 else None
+    return {
+        "seeds": seeds,
+        "values": v.tolist(),
+        "mean": float(v.mean()),
+        "std": float(v.std()),
+        "ci95": ci,
+    }
+
+
+def _per_seed(records: Mapping[int, Mapping[str, Any]], key: str) -> dict[int, float]:
+    out = {}
+    for s, rec in records.items():
+        v = rec.get(key)
+        if v is not None and math.isfinite(float(v)):
+            out[int(s)] = float(v)
+    return out
+
+
+def _better(verdict: str, lower_is_better: bool) -> str | None:
+    """The method that is better by a paired verdict of SPaCIL (A) against GAIL (B)."""
+    if verdict == "none":
+        return None
+    lower = "SPaCIL" if verdict == "A" else "GAIL"
+    return lower if lower_is_better else ("GAIL" if lower == "SPaCIL" else "SPaCIL")
+
+
+def _sentence(better: str | None) -> str:
+    from smoothpolicy.evaluation.stats import verdict_sentence
+
+    if better is None:
+        return verdict_sentence("SPaCIL", "GAIL", "none")
+    return verdict_sentence(better, "GAIL" if better == "SPaCIL" else "SPaCIL", "A")
+
+
+def imitation_comparison(
+    gail: Mapping[int, Mapping[str, Any]],
+    spacil: Mapping[int, Mapping[str, Any]],
+    *,
+    expert_return: float | None,
+    random_return: float | None,
+    j_target: float = IMITATION_J_TARGET,
+    resamples: int | None = None,
+    seed: int | None = None,
+) -> dict[str, Any]:
+    """GAIL and SPaCIL over training seeds: means with 95 % intervals, and the paired SPaCIL-vs-GAIL block.
+
+    Args:
+        gail: ``{training seed: record}``; a record is a final evaluation (``eval-final.json``) with
+            ``return_mean`` and ``J`` and, in newer records, ``J_raw``.
+        spacil: the same for SPaCIL (trained on the same demonstrations).
+        expert_return: ``R_expert`` of the normalized score (``None``: no score).
+        random_return: ``R_random`` (:func:`random_policy_return`; ``None``: no score).
+        j_target: the J ratio SPaCIL/GAIL the target asks for (at most; issue 17: 0.75).
+        resamples, seed: of the bootstrap (default ``BOOTSTRAP_RESAMPLES``, ``BOOTSTRAP_SEED``).
+
+    Per method (``methods[name]``, ``None`` where no seed has the value): ``return``, ``score`` (the
+    normalized score of each seed's return), ``J``, ``J_raw``, each ``{"seeds", "values": (n,), "mean",
+    "std", "ci95"}`` — the mean over the seeds and its percentile-bootstrap interval over seeds (``None``
+    below 2 seeds).
+
+    ``paired``, over the seeds present in both (``seeds``; a quantity needs >= 2 of them with the value in
+    both, else it is ``None``), each pair resampled together:
+
+    * ``return_difference``: ``mean(SPaCIL) − mean(GAIL)`` (``difference``, ``ci95``);
+    * ``J_ratio`` and ``J_raw_ratio``: ``mean(SPaCIL) / mean(GAIL)`` (``ratio``, ``ci95``);
+
+    each with ``better`` (``"SPaCIL"``, ``"GAIL"`` or ``None``: the interval contains 0, or 1 for a ratio;
+    a higher return and a lower J are better) and ``sentence`` (by ``stats.verdict_sentence``: "A is better
+    than B" only when the interval excludes 0 (a ratio: 1), else "no significant difference"). A ratio
+    also needs GAIL's value > 0 on every shared seed.
+
+    ``target``: "J ≤ j_target × GAIL's at a return not significantly below GAIL's" is ``met`` when the upper
+    bound of ``J_ratio``'s interval is ≤ ``j_target`` (the claim holds with 95 % confidence, not only for the
+    point estimate) and the return difference's interval does not lie below 0 (GAIL not significantly better);
+    ``met`` is ``None`` when either paired quantity is missing. ``j_ok`` and ``return_ok`` are the two parts,
+    ``text`` one sentence with the numbers.
+    """
+    from smoothpolicy.evaluation.stats import (
+        BOOTSTRAP_RESAMPLES,
+        BOOTSTRAP_SEED,
+        CI_LEVEL,
+        paired_difference,
+        paired_ratio,
+    )
+
+    resamples = BOOTSTRAP_RESAMPLES if resamples is None else int(resamples)
+    seed = BOOTSTRAP_SEED if seed is None else int(seed)
+    scored = expert_return is not None and random_return is not None
+    score_error = None
+    if scored:
+        try:
+            normalized_score(0.0, expert_return, random_return)  # type: ignore[arg-type]
+        except ValueError as exc:
+            scored, score_error = False, str(exc)
+    methods: dict[str, Any] = {}
+    per: dict[str, dict[str, dict[int, float]]] = {}
+    for name, records in zip(IMITATION_METHODS, (gail, spacil)):
+        vals = {key: _per_seed(records, key) for key in ("return_mean", "J", "J_raw")}
+        per[name] = vals
+        ret = vals["return_mean"]
+        score = (
+            {s: float(normalized_score(r, expert_return, random_return)) for s, r in ret.items()}  # type: ignore[arg-type]
+            if scored
+            else {}
+        )
+        methods[name] = {
+            "return": _over_seeds(ret, resamples, seed),
+            "score": _over_seeds(score, resamples, seed),
+            "J": _over_seeds(vals["J"], resamples, seed),
+            "J_raw": _over_seeds(vals["J_raw"], resamples, seed),
+        }
+    shared = sorted(set(gail) & set(spacil))
+
+    def pair(key: str) -> tuple[list[int], np.ndarray, np.ndarray] | None:
+        g, s = per["GAIL"][key], per["SPaCIL"][key]
+        seeds = [k for k in shared if k in g and k in s]
+        if len(seeds) < 2:
+            return None
+        return seeds, np.asarray([s[k] for k in seeds]), np.asarray([g[k] for k in seeds])
+
+    kw = {"resamples": resamples, "seed": seed}
+    paired: dict[str, Any] = {
+        "seeds": shared,
+        "return_difference": None,
+        "J_ratio": None,
+        "J_raw_ratio": None,
+    }
+    p = pair("return_mean")
+    if p is not None:
+        d = paired_difference(p[1], p[2], "task_error_mean", **kw)  # SPaCIL − GAIL, pairs resampled together
+        better = _better(str(d["verdict"]), lower_is_better=False)
+        paired["return_difference"] = {
+            "seeds": p[0],
+            "difference": d["difference"],
+            "ci95": d["ci95"],
+            "better": better,
+            "sentence": _sentence(better),
+        }
+    for key, out_key in (("J", "J_ratio"), ("J_raw", "J_raw_ratio")):
+        p = pair(key)
+        if p is None or np.any(p[2] <= 0):
+            continue
+        r = paired_ratio(p[1], p[2], **kw)
+        better = _better(str(r["verdict"]), lower_is_better=True)
+        paired[out_key] = {
+            "seeds": p[0],
+            "ratio": r["ratio"],
+            "ci95": r["ci95"],
+            "better": better,
+            "sentence": _sentence(better),
+        }
+    return {
+        "expert_return": expert_return,
+        "random_return": random_return,
+        "score_error": score_error,
+        "methods": methods,
+        "paired": paired,
+        "target": _imitation_target(paired, j_target),
+        "ci_resamples": resamples,
+        "ci_seed": seed,
+        "ci_level": CI_LEVEL,
+    }
+
+
+def _imitation_target(paired: dict[str, Any], j_target: float) -> dict[str, Any]:
+    """Issue 17's target from the paired block (see :func:`imitation_comparison`)."""
+    jr, rd = paired["J_ratio"], paired["return_difference"]
+    claim = f"J ≤ {j_target:g}× GAIL's at a return not significantly below GAIL's"
+    if jr is None or rd is None:
+        return {
+            "j_target": j_target,
+            "met": None,
+            "j_ok": None,
+            "return_ok": None,
+            "text": f"{claim}: not decided (fewer than 2 seeds with both methods).",
+        }
+    j_ok = jr["ci95"][1] <= j_target
+    return_ok = rd["better"] != "GAIL"
+    met = j_ok and return_ok
+    lo, hi = jr["ci95"]
+    j_part = (
+        f"J ratio {jr['ratio']:.3f} [{lo:.3f}, {hi:.3f}], upper bound {'≤' if j_ok else '>'} {j_target:g}"
+    )
+    rlo, rhi = rd["ci95"]
+    r_part = (
+        f"return difference {_num(rd['difference'])} [{_num(rlo)}, {_num(rhi)}]: "
+        f"{'not significantly below GAIL' if return_ok else 'significantly below GAIL'}"
+    )
+    return {
+        "j_target": j_target,
+        "met": met,
+        "j_ok": j_ok,
+        "return_ok": return_ok,
+        "text": f"{claim}: {'met' if met else 'not met'} ({j_part}; {r_part}).",
+    }
+
+
+def _num(v: float | None) -> str:
+    return "–" if v is None else f"{v:.2f}"
+
+
 __all__ = [
     "DEFAULT_J_SPACE",
     "DEFAULT_J_STATES",
     "DEFAULT_NOISE_SCALE",
+    "IMITATION_J_TARGET",
+    "IMITATION_METHODS",
     "J_STATE_SETS",
     "NOISE_SCALES",
+    "RANDOM_POLICY_EPISODES",
     "ZERO_TENSOR_RULE",
     "check_j_states",
     "check_noise_scale",
     "evaluate_gym_policy",
+    "imitation_comparison",
     "j_trajectory_states",
     "measure_j",
+    "normalized_score",
     "parameter_noise_stds",
     "perturb_check",
     "perturb_file_name",
     "perturb_parameters",
+    "random_policy_return",
     "states_digest",
 ]

@@ -9,7 +9,8 @@ Intervals: the percentile bootstrap (Efron & Tibshirani 1993, §13.3): ``resampl
 episodes with replacement from a seeded ``numpy.random.Generator``, the statistic of each, and the
 2.5 % / 97.5 % percentiles of those (linear interpolation, ``numpy.quantile``). Pooled seeds are
 resampled as one set of episodes (episodes × seeds). A paired difference resamples the *same* episode
-indices for both methods (same starts, same noise), so the variation between problems cancels.
+indices for both methods (same starts, same noise), so the variation between problems cancels; a paired
+ratio of means (:func:`paired_ratio`, e.g. SPaCIL's J over GAIL's across training seeds) does the same.
 """
 
 from __future__ import annotations
@@ -289,6 +290,51 @@ def paired_difference(
     }
 
 
+def paired_ratio(
+    a: Sequence[float] | np.ndarray,
+    b: Sequence[float] | np.ndarray,
+    *,
+    resamples: int = BOOTSTRAP_RESAMPLES,
+    seed: int = BOOTSTRAP_SEED,
+    level: float = CI_LEVEL,
+) -> dict[str, object]:
+    """The paired ratio of means ``mean(A) / mean(B)`` and its 95 % percentile-bootstrap interval.
+
+    ``a[i]`` and ``b[i]`` must belong to the same unit (e.g. the same training seed on the same
+    demonstrations). Each resample draws one set of unit indices and applies it to both, so the
+    interval is that of the paired design (as in :func:`paired_difference`).
+
+    Args:
+        a: ``(n,)`` finite values of A.
+        b: ``(n,)`` finite, strictly positive values of B (so every resample's mean of B is > 0).
+        resamples: bootstrap resamples (>= 10,000 in every summary).
+        seed: seed of the resampling stream; for the same ``n`` and seed the indices are those of
+            :func:`paired_difference` and :func:`bootstrap_ci`.
+        level: coverage (0.95).
+
+    Returns:
+        ``{"ratio", "ci95": [lo, hi], "verdict"}`` where ``verdict`` is ``"A"`` (A is lower: the interval
+        lies below 1), ``"B"`` (above 1) or ``"none"`` (the interval contains 1).
+
+    Raises:
+        ValueError: ``a`` and ``b`` differ in length, are empty, hold a value that is not finite, or ``b``
+            holds a value <= 0.
+    """
+    x, y = np.asarray(a, dtype=float).ravel(), np.asarray(b, dtype=float).ravel()
+    if x.size != y.size:
+        raise ValueError(f"paired arrays must have one entry per shared unit, got {x.size} and {y.size}.")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        raise ValueError("paired_ratio needs finite values.")
+    if np.any(y <= 0):
+        raise ValueError("paired_ratio needs a strictly positive denominator (every value of b > 0).")
+    idx = _resample_indices(x.size, resamples, seed)
+    draws = x[idx].mean(axis=-1) / y[idx].mean(axis=-1)
+    lo_q, hi_q = (1.0 - level) / 2.0, 1.0 - (1.0 - level) / 2.0
+    lo, hi = _quantiles(draws, [lo_q, hi_q])
+    verdict = "A" if hi < 1.0 else ("B" if lo > 1.0 else "none")
+    return {"ratio": float(x.mean() / y.mean()), "ci95": [lo, hi], "verdict": verdict}
+
+
 def verdict_sentence(name_a: str, name_b: str, verdict: str) -> str:
     """``"A is better than B"`` only when the paired interval excludes 0, else ``"no significant difference"``."""
     if verdict == "A":
@@ -313,6 +359,7 @@ __all__ = [
     "cost_summary",
     "error_summary",
     "paired_difference",
+    "paired_ratio",
     "stability_threshold",
     "stable_mask",
     "verdict_sentence",
