@@ -2,8 +2,9 @@
 
 Reads only what the steps wrote (evaluation JSON files, ``eval-model.json``, ``eval-final.json``,
 ``eval-perturb.json``, demonstration files, the ``compare`` reports' PNGs and the step records) and puts
-our numbers beside the paper's. Several seeds are pooled: task errors and costs over all seeds' episodes,
-imitation returns and J as mean ± std over seeds.
+our numbers beside the paper's. Several seeds are pooled: task errors and costs over all seeds' episodes;
+imitation returns, normalized scores and J as the mean over seeds with a 95 % bootstrap interval over seeds,
+and GAIL vs SPaCIL paired by seed (one seed: mean ± std over episodes, no interval).
 """
 
 from __future__ import annotations
@@ -336,24 +337,22 @@ def _j(values: list[float]) -> str:
 
 
 def _imitation_table(t: ImitationTable, ctx: _Ctx) -> str:
+    """SPaCIL Tables 1–2: with one seed, mean ± std over episodes; with more, intervals over seeds and the
+    paired GAIL-vs-SPaCIL block (:func:`_imitation_seeds_table`)."""
+    if len(ctx.plan.seeds) >= 2:
+        return _imitation_seeds_table(t, ctx)
     ret, jj = dict(t.paper_return), dict(t.paper_j)
     rows = ["| env | | return (ours) | return (paper) | J (ours) | J (paper) |", "|---|---|---|---|---|---|"]
     for env, expert, demos, gail, spacil in t.envs:
         pr, pj = ret.get(env, ("", "", "")), jj.get(env, ("", "", ""))
-        ex = ctx.perturb(ctx.dirs(expert)[0])
-        row0 = (ex or {}).get("rows", [{}])[0]
+        row0 = _expert_row(ctx, expert)
         rows.append(
             f"| {env} | Expert | {_mean_std([row0['return_mean']], row0['return_std']) if row0 else MISSING} "
             f"| {pr[0] or MISSING} | {_j([row0['J']]) if row0 else MISSING} | {pj[0] or MISSING} |"
         )
-        demo_cell = MISSING
-        path = ctx.dirs(demos)[0]
-        if path.is_file():
-            from smoothpolicy.datasets import DemonstrationDataset
-
-            dd = DemonstrationDataset.load(path)
-            demo_cell = f"{dd.returns.mean():.2f} ± {dd.returns.std():.2f} ({dd.num_episodes} episodes)"
-        rows.append(f"| {env} | Demonstrations | {demo_cell} | {MISSING} | {MISSING} | {MISSING} |")
+        rows.append(
+            f"| {env} | Demonstrations | {_demo_cell(ctx, demos)} | {MISSING} | {MISSING} | {MISSING} |"
+        )
         for k, (name, run) in enumerate((("GAIL", gail), ("SPaCIL", spacil)), 1):
             recs = [r for r in (ctx.final(d) for d in ctx.dirs(run)) if r]
             rs = [r["return_mean"] for r in recs]
@@ -362,15 +361,217 @@ def _imitation_table(t: ImitationTable, ctx: _Ctx) -> str:
                 f"| {env} | {name} | {_mean_std(rs, std)} | {pr[k] or MISSING} | {_j([r['J'] for r in recs])} "
                 f"| {pj[k] or MISSING} |"
             )
-    n = len(ctx.plan.seeds)
-    how = "mean ± std over episodes (one seed)" if n == 1 else f"mean ± std over {n} seeds"
-    head = f"Average return and smoothness J (SPaCIL Tables 1 and 2); ours: {how}; '–': not given (paper) or not run."
+    head = (
+        "Average return and smoothness J (SPaCIL Tables 1 and 2); ours: mean ± std over episodes (one seed, "
+        "no interval); '–': not given (paper) or not run."
+    )
+    return "\n".join([_imitation_head(head, ctx), "", *rows])
+
+
+def _imitation_head(head: str, ctx: _Ctx) -> str:
     if getattr(ctx.plan, "split", "test") != "test":
         head += (
             f" {ctx.plan.split} split: the GAIL/SPaCIL rows read eval-{ctx.plan.split}-final.json, which the "
             "trainings write only with `--set final_eval_split=val` (their eval-final.json is the test split's)."
         )
-    return "\n".join([head, "", *rows])
+    return head
+
+
+def _expert_row(ctx: _Ctx, expert: str) -> dict[str, Any]:
+    """The noise-0 row of the expert's ``perturb-check`` on the plan's split (``{}`` if not run yet)."""
+    ex = ctx.perturb(ctx.dirs(expert)[0])
+    return (ex or {}).get("rows", [{}])[0]
+
+
+def _demo_cell(ctx: _Ctx, demos: str) -> str:
+    path = ctx.dirs(demos)[0]
+    if not path.is_file():
+        return MISSING
+    from smoothpolicy.datasets import DemonstrationDataset
+
+    dd = DemonstrationDataset.load(path)
+    return f"{dd.returns.mean():.2f} ± {dd.returns.std():.2f} ({dd.num_episodes} episodes)"
+
+
+IMITATION_JSON = "imitation.json"
+_RANDOM_RETURNS: dict[tuple[str, str, int], dict[str, Any]] = {}  # one computation per process
+
+
+def _random_return(env_id: str | None, split: str, episodes: int) -> tuple[dict[str, Any] | None, str | None]:
+    """``(R_random record, None)`` or ``(None, why not)``; computed once per env, split and episode count."""
+    import gymnasium as gym
+
+    from smoothpolicy.evaluation import random_policy_return
+    from smoothpolicy.runio import UsageError
+
+    if not env_id:
+        return None, "the environment id is not known"
+    key = (env_id, split, int(episodes))
+    if key not in _RANDOM_RETURNS:
+        try:
+            _RANDOM_RETURNS[key] = random_policy_return(env_id, episodes=episodes, split=split)
+        except (ImportError, UsageError, ValueError, gym.error.Error) as exc:
+            return None, f"{type(exc).__name__}: {exc}"
+    return dict(_RANDOM_RETURNS[key]), None
+
+
+def imitation_numbers(t: ImitationTable, ctx: _Ctx) -> list[dict[str, Any]]:
+    """Per environment: the expert's noise-0 perturb-check row, ``R_random`` on the plan's split (computed
+    here when the expert and a GAIL or SPaCIL seed have results), and
+    :func:`smoothpolicy.evaluation.imitation_comparison` of the per-seed final records (also written to
+    ``imitation.json``)."""
+    from smoothpolicy.evaluation import imitation_comparison
+    from smoothpolicy.evaluation.gym import RANDOM_POLICY_EPISODES
+
+    split = getattr(ctx.plan, "split", "test")
+    out = []
+    for env, expert, _demos, gail, spacil in t.envs:
+        row0 = _expert_row(ctx, expert)
+        recs = {}
+        for name, run in (("GAIL", gail), ("SPaCIL", spacil)):
+            finals = ((s, ctx.final(d)) for s, d in zip(ctx.plan.seeds_of(run), ctx.dirs(run)))
+            recs[name] = {int(s): r for s, r in finals if r}
+        expert_return = row0.get("return_mean")
+        random = why = None
+        if expert_return is not None and (recs["GAIL"] or recs["SPaCIL"]):
+            ex = ctx.perturb(ctx.dirs(expert)[0]) or {}
+            env_id = ex.get("env_id") or getattr(run_by_name(ctx.plan.spec, gail).call, "env", None)
+            random, why = _random_return(env_id, split, int(row0.get("episodes", RANDOM_POLICY_EPISODES)))
+        nums = imitation_comparison(
+            recs["GAIL"],
+            recs["SPaCIL"],
+            expert_return=expert_return,
+            random_return=None if random is None else random["return_mean"],
+        )
+        expert_rec = {
+            k: row0[k] for k in ("return_mean", "return_std", "J", "J_raw", "episodes") if k in row0
+        }
+        out.append(
+            {
+                "env": env,
+                "split": split,
+                "expert": expert_rec or None,
+                "random": random,
+                "random_error": why,
+                **nums,
+            }
+        )
+    return out
+
+
+def _fmt(v: float | None, spec: str) -> str:
+    return MISSING if v is None or not math.isfinite(v) else format(v, spec)
+
+
+def _seed_cell(stat: dict[str, Any] | None, spec: str, n_plan: int) -> str:
+    """``mean [lo, hi]`` over seeds, the number of seeds when some are missing; one seed: no interval."""
+    if stat is None:
+        return MISSING
+    n = len(stat["seeds"])
+    if stat["ci95"] is None:
+        return f"{_fmt(stat['mean'], spec)} (1 seed, no interval)"
+    lo, hi = stat["ci95"]
+    cell = f"{_fmt(stat['mean'], spec)} [{_fmt(lo, spec)}, {_fmt(hi, spec)}]"
+    return cell + (f" ({n}/{n_plan} seeds)" if n < n_plan else "")
+
+
+def _paired_cell(q: dict[str, Any] | None, key: str, spec: str) -> str:
+    if q is None:
+        return MISSING
+    lo, hi = q["ci95"]
+    return f"{_fmt(q[key], spec)} [{_fmt(lo, spec)}, {_fmt(hi, spec)}]: {q['sentence']}"
+
+
+def _references(num: dict[str, Any]) -> str:
+    """The line stating R_expert and R_random of one environment."""
+    env, ex, rnd = num["env"], num["expert"], num["random"]
+    if ex is None:
+        return f"{env}: no expert return yet (no normalized score)."
+    text = (
+        f"{env}: R_expert = {ex['return_mean']:.2f} (the expert's `perturb-check` return, noise 0, "
+        f"{num['split']} split, {ex.get('episodes', '?')} episodes), "
+    )
+    if rnd is None:
+        why = num["random_error"] or "no GAIL/SPaCIL result yet"
+        return text + f"R_random not computed ({why})."
+    seeds = rnd["reset_seeds"]
+    text += (
+        f"R_random = {rnd['return_mean']:.2f} ± {rnd['return_std']:.2f} (uniformly random actions, "
+        f"{rnd['episodes']} episodes from resets {seeds[0]}…{seeds[-1]}, action seed {rnd['action_seed']})"
+    )
+    return text + (f"; {num['score_error']}" if num["score_error"] else "") + "."
+
+
+def _imitation_seeds_table(t: ImitationTable, ctx: _Ctx) -> str:
+    """Two seeds or more: each GAIL/SPaCIL cell is the mean over seeds with its 95 % bootstrap interval over
+    seeds; a paired SPaCIL-vs-GAIL table and issue 17's target per environment follow."""
+    from smoothpolicy.evaluation.stats import BOOTSTRAP_RESAMPLES
+
+    nums = imitation_numbers(t, ctx)
+    atomic_write_json(ctx.plan.report_dir / IMITATION_JSON, nums)
+    n_plan = len(ctx.plan.seeds)
+    ret, jj = dict(t.paper_return), dict(t.paper_j)
+    rows = [
+        "| env | | return (ours) | return (paper) | normalized score (ours) | J (ours) | J (paper) | J_raw (ours) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for (env, _expert, demos, _gail, _spacil), num in zip(t.envs, nums, strict=True):
+        pr, pj = ret.get(env, ("", "", "")), jj.get(env, ("", "", ""))
+        ex = num["expert"]
+        if ex:
+            rows.append(
+                f"| {env} | Expert | {_mean_std([ex['return_mean']], ex.get('return_std'))} | {pr[0] or MISSING} "
+                f"| 1 (reference) | {_j([ex['J']]) if 'J' in ex else MISSING} | {pj[0] or MISSING} "
+                f"| {_j([ex['J_raw']]) if 'J_raw' in ex else MISSING} |"
+            )
+        else:
+            rows.append(
+                f"| {env} | Expert | {MISSING} | {pr[0] or MISSING} | {MISSING} | {MISSING} | {pj[0] or MISSING} | {MISSING} |"
+            )
+        rows.append(
+            f"| {env} | Demonstrations | {_demo_cell(ctx, demos)} | {MISSING} | {MISSING} | {MISSING} | {MISSING} "
+            f"| {MISSING} |"
+        )
+        for k, name in enumerate(("GAIL", "SPaCIL"), 1):
+            m = num["methods"][name]
+            rows.append(
+                f"| {env} | {name} | {_seed_cell(m['return'], '.2f', n_plan)} | {pr[k] or MISSING} "
+                f"| {_seed_cell(m['score'], '.3f', n_plan)} | {_seed_cell(m['J'], '.4g', n_plan)} "
+                f"| {pj[k] or MISSING} | {_seed_cell(m['J_raw'], '.4g', n_plan)} |"
+            )
+    head = (
+        f"Average return, normalized score and smoothness J (SPaCIL Tables 1 and 2); ours: GAIL and SPaCIL "
+        f"as the mean over the {n_plan} seeds [95 % percentile-bootstrap interval over seeds, "
+        f"{BOOTSTRAP_RESAMPLES:,} resamples] (the seeds present, when fewer); the expert (one run) as mean ± std "
+        "over its episodes; the paper's '±' is over 5 seeds; '–': not given (paper) or not run."
+    )
+    out = [_imitation_head(head, ctx), "", *rows, ""]
+    out += [
+        "Normalized score = (R − R_random) / (R_expert − R_random) of each seed's return, on the same split "
+        "(0: a uniformly random policy, 1: the expert):",
+        "",
+        *(f"- {_references(num)}" for num in nums),
+        "",
+        "SPaCIL vs GAIL, paired over the seeds both have (same seeds, same demonstrations): the return "
+        "difference SPaCIL − GAIL and the ratios of the mean J, each with its 95 % percentile-bootstrap "
+        'interval over seeds (the two runs of a seed resampled together). "A is better than B" only when the '
+        "interval excludes 0 (a ratio: 1); a higher return and a lower J are better. Over few seeds the "
+        "percentile bootstrap is narrow (over 2 seeds it spans about the two values): read a verdict on fewer "
+        "than 5 seeds as indicative.",
+        "",
+        "| env | paired seeds | return SPaCIL − GAIL | J SPaCIL / GAIL | J_raw SPaCIL / GAIL |",
+        "|---|---|---|---|---|",
+    ]
+    for num in nums:
+        p = num["paired"]
+        seeds = ", ".join(map(str, p["seeds"])) or MISSING
+        out.append(
+            f"| {num['env']} | {seeds} | {_paired_cell(p['return_difference'], 'difference', '.2f')} "
+            f"| {_paired_cell(p['J_ratio'], 'ratio', '.3f')} | {_paired_cell(p['J_raw_ratio'], 'ratio', '.3f')} |"
+        )
+    out.append("")
+    out += [f"- {num['env']}, issue 17's target: {num['target']['text']}" for num in nums]
+    return "\n".join(out)
 
 
 def _perturb_table(t: PerturbTable, ctx: _Ctx) -> str:
@@ -903,9 +1104,11 @@ def write_summary(plan, *, command: str, machine: dict[str, Any]) -> Path:
 
 
 __all__ = [
+    "IMITATION_JSON",
     "ROBUSTNESS_JSON",
     "ZOO_METRICS",
     "claim_test",
+    "imitation_numbers",
     "render_table",
     "robustness_numbers",
     "write_summary",
