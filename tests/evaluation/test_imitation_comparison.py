@@ -134,6 +134,12 @@ def test_pairing_uses_only_the_seeds_both_methods_have():
     assert p["J_ratio"]["ratio"] == pytest.approx((0.5 + 0.6 + 0.55) / (1.0 + 1.2 + 1.1))
     assert out["methods"]["GAIL"]["return"]["seeds"] == [0, 1, 2, 3]  # the method's own row keeps it
     assert out["methods"]["GAIL"]["return"]["mean"] == pytest.approx((1000 + 1100 + 99999 + 1200) / 4)
+    # seeds read back from JSON are strings: the same pairs
+    as_json = imitation_comparison(
+        {str(k): v for k, v in gail.items()}, {str(k): v for k, v in spacil.items()},
+        expert_return=EXPERT, random_return=RANDOM,
+    )  # fmt: skip
+    assert as_json["paired"] == p
     # fewer than two shared seeds: no paired interval and no target verdict
     one = imitation_comparison(gail, {3: spacil[3]}, expert_return=EXPERT, random_return=RANDOM)
     assert one["paired"]["seeds"] == [3] and one["paired"]["return_difference"] is None

@@ -585,7 +585,7 @@ def imitation_comparison(
             "J": _over_seeds(vals["J"], resamples, seed),
             "J_raw": _over_seeds(vals["J_raw"], resamples, seed),
         }
-    shared = sorted(set(gail) & set(spacil))
+    shared = sorted({int(k) for k in gail} & {int(k) for k in spacil})  # seeds as ints (JSON keys: str)
 
     def pair(key: str) -> tuple[list[int], np.ndarray, np.ndarray] | None:
         g, s = per["GAIL"][key], per["SPaCIL"][key]
