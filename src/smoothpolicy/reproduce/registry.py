@@ -555,7 +555,8 @@ def _spacil_table1(preset: str) -> ExperimentSpec:
             "Return: mean action, 100 episodes of the best model; J (Eq. 17) over 150 stochastic trajectories, "
             "in the policy's normalized input space (docs/SPACIL.md), so not comparable to the paper's scale. "
             "Expert: `perturb-check EXPERT --noise 0` (the same return/J evaluation). Gymnasium v5 tasks; the "
-            "paper's are Gym v2. '±' over seeds (ours) / over 5 seeds (paper).",
+            "paper's are Gym v2. Ours: one seed, ± over episodes; several seeds, mean [95 % bootstrap interval "
+            "over seeds] and the paired SPaCIL-vs-GAIL block; the paper's ± is over 5 seeds.",
         ),
     )
 
