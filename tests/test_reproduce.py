@@ -289,3 +289,23 @@ def test_report_tables_render_from_result_files(tmp_path):
     text = render_table(pt.spec.tables[0], pt)
     assert "| 0.1 | 3.00 ± 0.50 | 79.73±73.48 | 0.9 | 18.24±3.01 |" in text
     assert "| 0.09 | – | 4.69±0.033 | – | 18.34±0.0162 |" in text
+
+
+def test_report_only_writes_the_page_from_what_is_there_and_runs_nothing(tmp_path, capsys):
+    """`--report-only`: the page from the result files present (a step run by hand into its folder counts),
+    the other cells '–', no run folder created or changed; with --dry-run it is refused before any work."""
+    runs, reports = tmp_path / "runs", tmp_path / "reports"
+    t2 = plan("veronica-table2", "quick", seeds=(0,), runs_root=runs, reports_root=reports)
+    sar3 = next(s for s in t2.steps if s.kind == "train")
+    _write(sar3.path / "eval-none.json", _eval([0.1, 0.2], [1.0, 2.0]))
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    argv = ["reproduce", "veronica-table2", "--seeds", "0", "--runs", str(runs), "--reports", str(reports)]
+    assert cli.main([*argv, "--report-only"]) == 0
+    out = capsys.readouterr().out
+    page = (reports / "veronica-table2" / "quick" / "report.md").read_text()
+    assert f"0 of {len(t2.steps)} steps have their outputs" in out  # eval-none alone is not a step's outputs
+    assert "1.50e-1" in page and "| – |" in page and "--report-only" in page
+    after = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*") if not p.is_relative_to(reports))
+    assert after == before  # nothing ran, nothing was written under runs/
+    assert cli.main([*argv, "--report-only", "--dry-run"]) == 2
+    assert "give one of them" in capsys.readouterr().err

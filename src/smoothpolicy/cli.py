@@ -238,6 +238,9 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--jobs", type=int, default=1,
                    help="steps run at once on this machine (independent ones; results equal a sequential run)")  # fmt: skip
     p.add_argument("--dry-run", action="store_true", help="list the steps and which are done; run nothing")
+    p.add_argument("--report-only", action="store_true",
+                   help="write the report page from the steps that are done (cells of the others read '–'); "
+                   "run nothing")  # fmt: skip
     p.add_argument("--retrain-stale", action="store_true",
                    help="a training folder whose config differs from what its command builds now (a preset "
                    "changed) is moved aside to FOLDER.stale-N and trained again (without it: exit 2)")  # fmt: skip

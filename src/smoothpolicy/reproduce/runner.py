@@ -790,10 +790,16 @@ def reproduce_command(
     list_only: bool = False,
     jobs: int = 1,
     retrain_stale: bool = False,
+    report_only: bool = False,
     echo: Callable[[str], None] = lambda s: print(s, flush=True),
 ) -> int:
-    """``smoothpolicy reproduce``: ``--list``, ``--dry-run`` or run an experiment (see :func:`execute`).
-    Each training step's config is built from its call (:func:`build_configs`) for the stale check.
+    """``smoothpolicy reproduce``: ``--list``, ``--dry-run``, ``--report-only`` or run an experiment (see
+    :func:`execute`). Each training step's config is built from its call (:func:`build_configs`) for the
+    stale check.
+
+    ``report_only`` writes the report page from the steps whose outputs are there (a table cell of a step
+    without them reads ``–``; a step's wall time is known only where ``reproduce`` ran it) and runs nothing: e.g. the part of an experiment that fitted a machine's time. A stale
+    folder is refused as for a run (its numbers are not the preset's).
 
     ``backend="ray"`` sends every training step's trajectory optimization to Ray (``--backend ray
     --address A`` in its command, as before); with an ``address`` the steps themselves run as Ray tasks on
@@ -816,6 +822,8 @@ def reproduce_command(
         raise UsageError(f"name an experiment (accepted: {', '.join(EXPERIMENTS)}) or pass --list.")
     if jobs < 1:
         raise UsageError(f"--jobs {jobs} must be >= 1 (steps run at once on this machine).")
+    if report_only and dry_run:
+        raise UsageError("--report-only writes the report and --dry-run writes nothing: give one of them.")
     pl = plan(experiment, preset, seeds=parse_seeds(seeds), runs_root=runs, reports_root=reports,
               backend=backend, address=address, split=split)  # fmt: skip
     pl = build_configs(pl)
@@ -828,9 +836,10 @@ def reproduce_command(
         from smoothpolicy.reproduce.cluster import check_address
 
         check_address(cluster)
-    if not retrain_stale:
+    if not retrain_stale or report_only:
         check_stale(pl)
-    ensure_writable_dir(runs, "--runs")
+    if not report_only:
+        ensure_writable_dir(runs, "--runs")
     ensure_writable_dir(reports, "--reports")
     argv = ["smoothpolicy", "reproduce", experiment, "--preset", preset]
     for flag, value in (("seeds", seeds), ("backend", backend), ("address", address)):
@@ -838,6 +847,14 @@ def reproduce_command(
             argv += [f"--{flag}", value]
     if split != "test":
         argv += ["--split", split]
+    if report_only:
+        from smoothpolicy.reproduce.summary import write_summary
+
+        have = sum(all(f.exists() for f in step.done_files) for step in pl.steps)
+        report = write_summary(pl, command=shlex.join([*argv, "--report-only"]), machine=machine())
+        echo(f"report: {report} ({have} of {len(pl.steps)} steps have their outputs; a table cell of a step "
+             "without them reads '–')")  # fmt: skip
+        return 0
     if jobs > 1:
         argv += ["--jobs", str(jobs)]
     return execute(pl, command=shlex.join(argv), echo=echo, jobs=jobs, retrain_stale=retrain_stale,
