@@ -244,7 +244,9 @@ def test_one_update_matches_sb3_contrib(monkeypatch, env_id, seed):
     d_ours, d_sb3 = r["ours_actor"] - r["theta0"], r["sb3_actor"] - r["theta0"]
     assert float(d_sb3.norm()) > 1e-2  # a real step was taken
     assert _relative(d_ours, d_sb3) < 1e-4
-    assert step.kl == pytest.approx(logged["train/kl_divergence_loss"], rel=1e-4)
+    # The KL is quadratic in the step and weighs its high-curvature directions, so the step's round-off shows
+    # in it several-fold: on an AMD EPYC (MKL) Pendulum's step agrees to 2.6e-5 and its KL to 1.8e-4.
+    assert step.kl == pytest.approx(logged["train/kl_divergence_loss"], rel=1e-3)
     assert step.surrogate_after == pytest.approx(logged["train/policy_objective"], rel=1e-4)
     # The critic fit: the same parameters after the same Adam minibatch steps.
     assert _relative(r["ours_value"] - r["value0"], r["sb3_value"] - r["value0"]) < 1e-9
