@@ -41,15 +41,9 @@ def _exact_draws(values, stat):
     return np.sort([stat(np.asarray(c)) for c in itertools.product(values, repeat=len(values))])
 
 
-def test_median_interval_equals_the_enumerated_bootstrap_distribution():
+def test_median_interval_equals_the_enumerated_bootstrap_distribution(exact_interval):
     values = [0.01, 0.02, 0.05, 0.07, 0.2]  # 5^5 = 3125 equally likely resamples
-    levels, counts = np.unique(_exact_draws(values, np.median), return_counts=True)
-    cdf = np.cumsum(counts) / counts.sum()
-    want = []
-    for q in (0.025, 0.975):
-        k = int(np.searchsorted(cdf, q))
-        assert abs(cdf[k] - q) > 0.004 and (k == 0 or abs(cdf[k - 1] - q) > 0.004)  # not on a step
-        want.append(float(levels[k]))
+    want = exact_interval(_exact_draws(values, np.median))
     assert bootstrap_ci(values, "task_error_median", resamples=20_000, seed=0) == want
 
 

@@ -26,17 +26,11 @@ def _records(returns, js, j_raws=None, seeds=None):
 
 
 # ------------------------------------------------------------------------------------------ paired_ratio
-def test_paired_ratio_equals_the_enumerated_bootstrap_of_four_pairs():
+def test_paired_ratio_equals_the_enumerated_bootstrap_of_four_pairs(exact_interval):
     a, b = np.array([0.3, 0.5, 0.45, 0.7]), np.array([1.0, 0.6, 0.9, 0.8])
     # the exact bootstrap distribution: the ratio of means of all 4^4 equally likely paired resamples
     draws = [a[list(c)].mean() / b[list(c)].mean() for c in itertools.product(range(4), repeat=4)]
-    levels, counts = np.unique(np.round(draws, 12), return_counts=True)
-    cdf = np.cumsum(counts) / counts.sum()
-    want = []
-    for q in (0.025, 0.975):
-        k = int(np.searchsorted(cdf, q))
-        assert abs(cdf[k] - q) > 0.004 and (k == 0 or abs(cdf[k - 1] - q) > 0.004)  # not on a step
-        want.append(float(levels[k]))
+    want = exact_interval(draws)
     got = paired_ratio(a, b, resamples=20_000, seed=0)
     assert got["ratio"] == pytest.approx(a.mean() / b.mean())
     assert got["ci95"] == pytest.approx(want, abs=1e-9)
