@@ -154,10 +154,10 @@ class GAILConfig:
 PRESETS = ("quick", "paper")
 
 # The quick preset's smoothness weights where they differ from Table 3. With our batch-mean terms Table 3's
-# λ make λ1·R^π ≈ 1e-7 against a surrogate gain ≈ 0.02 (docs/SPACIL.md), so SPaCIL = GAIL within noise;
-# on Hopper λ1 = 300, λ2 = 1 gave a lower J than GAIL at a return at least GAIL's in the 100-iteration
-# quick runs (λ1 = 1000 halved J but cost return; docs/RESULTS.md, "the SPaCIL weights").
-QUICK_LAMBDAS = {"Hopper": {"lambda1": 300.0, "lambda2": 1.0}}
+# λ make λ1·R^π ≈ 1e-7 against a surrogate gain ≈ 0.02 (docs/SPACIL.md), so SPaCIL = GAIL within noise.
+# Hopper's λ1 = 1000, λ2 = 1 is the registered rule's choice on the unreported training seed 10, val split
+# (docs/TUNING.md, "SPaCIL λ1, λ2 on unreported training seeds": admissible return, lowest J of {300, 1000}).
+QUICK_LAMBDAS = {"Hopper": {"lambda1": 1000.0, "lambda2": 1.0}}
 
 
 def _spacil(trpo: TRPOConfig, lambdas: Mapping[str, float]) -> GAILConfig:
