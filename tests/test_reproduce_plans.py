@@ -7,7 +7,8 @@ since for one intended change: the smoothness-zoo's SB3 runs gained a spectral-n
 (issue 16), once more for `spacil-perturb`'s added `perturb-check --noise-scale relative` steps (issue 17
 item 6; every step of before unchanged, in the same order), and once for `veronica-ppo`'s PPO steps becoming
 resumable (`train ppo --resume`: `resumable` False -> True on those 10 steps, every other field of every step
-unchanged)."""
+unchanged), and once for `spacil-perturb`'s added `perturb-check --j-states clean` steps of both noise scales
+from noise 0 (issue 17 item 6; appended: every step of before unchanged, in the same order)."""
 
 from __future__ import annotations
 

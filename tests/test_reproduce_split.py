@@ -32,7 +32,15 @@ def test_every_evaluation_step_follows_the_split(name, tmp_path):
         assert b.record != a.record  # the val step has its own record
     if name.startswith("spacil"):
         names = {f.name for _, b in pairs if b.argv[0] == "perturb-check" for f in b.done_files}
-        relative = {"eval-val-perturb-relative.json"} if name == "spacil-perturb" else set()
+        relative = (
+            {
+                "eval-val-perturb-relative.json",
+                "eval-val-perturb-clean.json",
+                "eval-val-perturb-relative-clean.json",
+            }
+            if name == "spacil-perturb"
+            else set()
+        )
         assert names == {"eval-val-perturb.json", *relative}
     trains = [(a, b) for a, b in zip(test.steps, val.steps, strict=True) if a.kind == "train"]
     assert all(a.argv == b.argv for a, b in trains)  # training does not depend on the split
@@ -94,7 +102,7 @@ def test_the_relative_table_reads_the_relative_files_only(tmp_path):
 
     roots = dict(runs_root=tmp_path / "r", reports_root=tmp_path / "p")
     test = plan("spacil-perturb", "quick", **roots)
-    absolute, relative = test.spec.tables
+    absolute, relative, *_clean = test.spec.tables
     assert (absolute.noise_scale, relative.noise_scale) == ("absolute", "relative")
     run = test.run_path("hopper-spacil", 0)
     run.mkdir(parents=True)
@@ -113,3 +121,42 @@ def test_the_relative_table_reads_the_relative_files_only(tmp_path):
     assert "66.00" not in render_table(absolute, test)
     (run / "eval-perturb.json").write_text(json.dumps(rec("absolute", 77.0, 0.1)))
     assert "77.00" in render_table(absolute, test) and "77.00" not in render_table(relative, test)
+
+
+def test_the_clean_tables_are_over_seeds_and_read_the_clean_files_only(tmp_path):
+    """spacil-perturb's third and fourth tables (issue 17 item 6): `--j-states clean` files of each seed,
+    per level the mean [interval over seeds] and J against J at noise 0 paired by seed."""
+    from smoothpolicy.reproduce.summary import render_table
+
+    roots = dict(runs_root=tmp_path / "r", reports_root=tmp_path / "p")
+    test = plan("spacil-perturb", "quick", seeds=(5, 6, 7), **roots)
+    _, relative, clean_abs, clean_rel = test.spec.tables
+    assert (clean_abs.noise_scale, clean_abs.j_states) == ("absolute", "clean")
+    assert (clean_rel.noise_scale, clean_rel.j_states) == ("relative", "clean")
+    j0, j1 = (1.0, 1.2, 0.8), (1.5, 1.9, 1.1)  # J at 0.3 above J at 0 on every seed
+
+    def rec(i, states="clean"):
+        rows = [{"noise_std": lvl, "return_mean": r, "return_std": 1.0, "J": j, "J_raw": 10 * j, "j_state_set": states}
+                for lvl, r, j in ((0.0, 900.0 + i, j0[i]), (0.3, 400.0 + i, j1[i]))]  # fmt: skip
+        return {"split": "test", "noise_scale": "relative", "rows": rows}
+
+    assert "| – | – | – | – | – | – | – |" in render_table(clean_rel, test)  # nothing run yet
+    for i, seed in enumerate((5, 6, 7)):
+        run = test.run_path("hopper-spacil", seed)
+        run.mkdir(parents=True)
+        (run / "eval-perturb-relative.json").write_text(json.dumps(rec(i, states="own")))
+    assert "| 0.3 | 3 |" not in render_table(clean_rel, test)  # an own-states file is not the clean one
+    for i, seed in enumerate((5, 6, 7)):
+        run = test.run_path("hopper-spacil", seed)
+        (run / "eval-perturb-relative-clean.json").write_text(json.dumps(rec(i)))
+    text = render_table(clean_rel, test)
+    ratio = sum(j1) / sum(j0)
+    assert "| 0.3 | 3 | 401.0 [" in text and f"| {ratio:.3f} [" in text and "yes (interval above 1)" in text
+    assert "| 0 | 3 | 901.0 [" in text and "level × its RMS" in text
+    own = render_table(relative, test)  # the own-states table reads the own files, mean ± std over seeds
+    assert "| 0.3 | 401.00 ± 0.82 |" in own and "401.0 [" not in own
+    assert "401.0 [" not in render_table(clean_abs, test)  # the absolute clean table reads other files
+    (test.run_path("hopper-spacil", 5) / "eval-perturb-relative-clean.json").write_text(
+        json.dumps(rec(0, "own"))
+    )
+    assert "| 0.3 | 2 |" in render_table(clean_rel, test)  # a clean-named file of own states is not read

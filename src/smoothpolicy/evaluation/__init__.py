@@ -36,6 +36,7 @@ from smoothpolicy.evaluation.gym import (
     perturb_check,
     perturb_file_name,
     perturb_parameters,
+    perturbation_over_seeds,
     random_policy_return,
     states_digest,
 )
@@ -136,6 +137,7 @@ __all__ = [
     "perturb_check",
     "perturb_file_name",
     "perturb_parameters",
+    "perturbation_over_seeds",
     "random_policy_return",
     "read_evaluation",
     "same_starts",

@@ -674,6 +674,80 @@ def _imitation_target(paired: dict[str, Any], j_target: float) -> dict[str, Any]
     }
 
 
+# ------------------------------------------------------------- parameter noise over training seeds
+def perturbation_over_seeds(
+    records: Mapping[int, Mapping[str, Any]],
+    *,
+    resamples: int | None = None,
+    seed: int | None = None,
+) -> dict[str, Any]:
+    """``perturb-check`` results of several training seeds, level by level, with 95 % intervals over seeds.
+
+    Args:
+        records: ``{training seed: perturb-check record}`` (``RUN/eval-perturb*.json``: ``rows`` of
+            ``noise_std``, ``return_mean``, ``J`` and, in newer records, ``J_raw``), all of one noise scale.
+        resamples, seed: of the bootstrap (default ``BOOTSTRAP_RESAMPLES``, ``BOOTSTRAP_SEED``).
+
+    Returns:
+        ``{"noise_scale", "j_state_sets", "seeds", "levels": [...]}``; per level (ascending ``noise_std``):
+        ``return``, ``J``, ``J_raw`` over the seeds that have it (``{"seeds", "values", "mean", "std",
+        "ci95"}``, interval ``None`` below 2 seeds) and ``J_ratio``: ``mean(J at the level) / mean(J at
+        noise 0)`` paired by seed (:func:`~smoothpolicy.evaluation.stats.paired_ratio`; ``None`` without
+        a level 0 or below 2 shared seeds) with ``rises`` (``True``: the interval lies above 1, J is higher
+        under the noise; ``False``: below 1; ``None``: it contains 1, no significant change) — the test of
+        "J rises with the parameter noise" (SPaCIL Table 4). Comparable across levels only when every level
+        is scored on the same states (``perturb-check --j-states clean``; ``j_state_sets`` lists them).
+
+    Raises:
+        ValueError: records of different noise scales.
+    """
+    from smoothpolicy.evaluation.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, paired_ratio
+
+    resamples = BOOTSTRAP_RESAMPLES if resamples is None else int(resamples)
+    seed = BOOTSTRAP_SEED if seed is None else int(seed)
+    scales = {str(r.get("noise_scale", DEFAULT_NOISE_SCALE)) for r in records.values()}
+    if len(scales) > 1:
+        raise ValueError(f"perturbation records of different noise scales: {sorted(scales)}.")
+    per: dict[float, dict[str, dict[int, float]]] = {}
+    state_sets: set[str] = set()
+    for s, rec in records.items():
+        for row in rec.get("rows", []):
+            lvl = per.setdefault(float(row["noise_std"]), {"return_mean": {}, "J": {}, "J_raw": {}})
+            for key in lvl:
+                v = row.get(key)
+                if v is not None and math.isfinite(float(v)):
+                    lvl[key][int(s)] = float(v)
+            state_sets.add(str(row.get("j_state_set", "own")))
+    base = per.get(0.0, {}).get("J", {})
+    levels = []
+    for noise in sorted(per):
+        vals = per[noise]
+        ratio = None
+        shared = sorted(set(base) & set(vals["J"]))
+        if noise != 0.0 and len(shared) >= 2 and all(base[k] > 0 for k in shared):
+            r = paired_ratio([vals["J"][k] for k in shared], [base[k] for k in shared], resamples=resamples,
+                             seed=seed)  # fmt: skip
+            rises = {"B": True, "A": False}.get(str(r["verdict"]))
+            ratio = {"seeds": shared, "ratio": r["ratio"], "ci95": r["ci95"], "rises": rises}
+        levels.append(
+            {
+                "noise_std": noise,
+                "return": _over_seeds(vals["return_mean"], resamples, seed),
+                "J": _over_seeds(vals["J"], resamples, seed),
+                "J_raw": _over_seeds(vals["J_raw"], resamples, seed),
+                "J_ratio": ratio,
+            }
+        )
+    return {
+        "noise_scale": scales.pop() if scales else DEFAULT_NOISE_SCALE,
+        "j_state_sets": sorted(state_sets),
+        "seeds": sorted(int(k) for k in records),
+        "levels": levels,
+        "ci_resamples": resamples,
+        "ci_seed": seed,
+    }
+
+
 def _num(v: float | None) -> str:
     return "–" if v is None else f"{v:.2f}"
 
@@ -699,6 +773,7 @@ __all__ = [
     "perturb_check",
     "perturb_file_name",
     "perturb_parameters",
+    "perturbation_over_seeds",
     "random_policy_return",
     "states_digest",
 ]

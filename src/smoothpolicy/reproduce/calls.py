@@ -458,6 +458,8 @@ class PerturbCheck(Call):
         split: ``val`` or ``test``.
         noise_scale: ``absolute`` (the command's default: a level is the std of every parameter) or
             ``relative`` (a level is each tensor's noise std over its RMS).
+        j_states: ``own`` (the command's default) or ``clean`` (every level's J on the unperturbed
+            policy's states, so J compares across levels).
     """
 
     kind: ClassVar[Literal["evaluate"]] = "evaluate"
@@ -468,6 +470,7 @@ class PerturbCheck(Call):
     seed: int | None = None
     split: str | None = None
     noise_scale: str | None = None
+    j_states: str | None = None
 
     def argv(self) -> tuple[str, ...]:
         opts = ["--noise", ",".join(self.noise), *_opt("episodes", self.episodes)]
@@ -476,13 +479,14 @@ class PerturbCheck(Call):
             *_opt("seed", self.seed),
             *_opt("split", self.split),
             *_opt("noise_scale", self.noise_scale),
+            *_opt("j_states", self.j_states),
         ]
         return ("perturb-check", self.folder, *opts, *self._tail())
 
     def run(self) -> int:
         from smoothpolicy.commands.evaluate import run_perturb_check
 
-        names = ("episodes", "j_trajectories", "seed", "split", "noise_scale")
+        names = ("episodes", "j_trajectories", "seed", "split", "noise_scale", "j_states")
         given = {n: getattr(self, n) for n in names if getattr(self, n) is not None}
         return run_perturb_check(self.folder, ",".join(self.noise), progress=self.progress, **given)
 

@@ -564,7 +564,7 @@ def _spacil_table1(preset: str) -> ExperimentSpec:
 def _spacil_perturb(preset: str) -> ExperimentSpec:
     envs = SPACIL_QUICK_ENVS if preset == "quick" else SPACIL_ENVS
     episodes, traj = (20, 20) if preset == "quick" else (100, 150)
-    runs, evals, relative, rows = [], [], [], []
+    runs, evals, relative, clean, rows = [], [], [], [], []
     for env in envs:
         expert, demos, _, spacil = _imitation_runs(env, preset, "spacil-table1")
         runs += [expert, demos, spacil]
@@ -590,12 +590,35 @@ def _spacil_perturb(preset: str) -> ExperimentSpec:
                 quick_s=240,
             )
         )
+        for scale, levels in (("absolute", PERTURB_LEVELS), ("relative", RELATIVE_PERTURB_LEVELS)):
+            clean.append(
+                Evaluation(
+                    run=spacil.name,
+                    call=PerturbCheck(
+                        noise=("0", *levels),
+                        episodes=episodes,
+                        j_trajectories=traj,
+                        noise_scale=None if scale == "absolute" else scale,
+                        j_states="clean",
+                    ),
+                    # evaluation.gym.perturb_file_name(noise_scale=scale, j_states="clean")
+                    outputs=(
+                        run_files.eval_file_name(
+                            "perturb-clean" if scale == "absolute" else "perturb-relative-clean"
+                        ),
+                    ),
+                    quick_s=240,
+                )
+            )
     return ExperimentSpec(
         runs=tuple(runs),
-        evaluations=(*evals, *relative),  # the relative steps after the paper's, which are as before
+        # the relative and clean steps after the paper's, which are as before
+        evaluations=(*evals, *relative, *clean),
         tables=(
             PerturbTable(tuple(rows), paper=tuple(p for p in SPACIL_TABLE4 if p[0] in envs)),
             PerturbTable(tuple(rows), noise_scale="relative"),
+            PerturbTable(tuple(rows), j_states="clean"),
+            PerturbTable(tuple(rows), noise_scale="relative", j_states="clean"),
         ),
         default_seeds=(0,),
         notes=(
@@ -605,6 +628,9 @@ def _spacil_perturb(preset: str) -> ExperimentSpec:
             "on each weight/bias tensor of the mean network (an all-zero tensor unperturbed), so every layer "
             "gets the same noise-to-weight ratio and a wide layer is not driven into tanh saturation by the "
             "std that barely moves a narrow one (docs/RESULTS.md, perturb-check).",
+            "Third and fourth tables (issue 17 item 6): both scales again from noise 0, with every level's J "
+            "scored on the same states (`--j-states clean`: the unperturbed policy's J trajectories), over the "
+            "training seeds with 95 % intervals; 'J rises' only where the paired ratio to noise 0 lies above 1.",
         ),
     )
 

@@ -169,11 +169,16 @@ class PerturbTable:
         paper: ``{env label: {noise level: (return, J)}}`` strings from the paper.
         noise_scale: the ``perturb-check --noise-scale`` whose files the table reads: ``absolute`` (the
             paper's, ``eval-perturb.json``) or ``relative`` (``eval-perturb-relative.json``; no paper column).
+        j_states: ``own`` (each level's J on its own trajectories, the paper's) or ``clean`` (the files of
+            ``--j-states clean``: every level on the unperturbed policy's states). A ``clean`` table is over
+            training seeds: per level the mean [95 % interval over seeds] of return and J, and J against J at
+            noise 0 paired by seed (``evaluation.perturbation_over_seeds``), the test of "J rises".
     """
 
     envs: tuple[tuple[str, str], ...]
     paper: tuple[tuple[str, tuple[tuple[str, tuple[str, str]], ...]], ...] = ()
     noise_scale: str = "absolute"
+    j_states: str = "own"
 
 
 def level_label(kind: str, level: str) -> str:

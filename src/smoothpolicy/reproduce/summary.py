@@ -79,15 +79,18 @@ class _Ctx:
                     continue
         return None
 
-    def perturb(self, run_dir: Path, noise_scale: str = "absolute") -> dict | None:
-        """The run's ``perturb-check`` result on the plan's split and of ``noise_scale`` (``None`` if absent or
-        of another split or scale; files without a ``split`` or ``noise_scale`` are of the test split and
-        the absolute scale, the only ones they had)."""
+    def perturb(self, run_dir: Path, noise_scale: str = "absolute", j_states: str = "own") -> dict | None:
+        """The run's ``perturb-check`` result on the plan's split, of ``noise_scale`` and of the J state set
+        ``j_states`` (``own`` or ``clean``; ``None`` if absent or of another split, scale or state set; files
+        without a ``split``, ``noise_scale`` or ``j_state_set`` are of the test split, the absolute scale and
+        the own states, the only ones they had)."""
         from smoothpolicy.evaluation.gym import perturb_file_name
 
         split = getattr(self.plan, "split", "test")
-        rec = _read(run_dir / perturb_file_name(split, noise_scale))
+        rec = _read(run_dir / perturb_file_name(split, noise_scale, j_states))
         if rec is None or rec.get("split", "test") != split:
+            return None
+        if any(row.get("j_state_set", "own") != j_states for row in rec.get("rows", [])):
             return None
         return rec if rec.get("noise_scale", "absolute") == noise_scale else None
 
@@ -575,6 +578,8 @@ def _imitation_seeds_table(t: ImitationTable, ctx: _Ctx) -> str:
 
 
 def _perturb_table(t: PerturbTable, ctx: _Ctx) -> str:
+    if t.j_states == "clean":
+        return _perturb_seeds_table(t, ctx)
     if t.noise_scale != "absolute":
         return _relative_perturb_table(t, ctx)
     paper = {env: dict(levels) for env, levels in t.paper}
@@ -604,6 +609,65 @@ def _perturb_levels(t: PerturbTable, ctx: _Ctx, run: str) -> dict[str, list[dict
         for row in rec["rows"]:
             levels.setdefault(f"{row['noise_std']:g}", []).append(row)
     return levels
+
+
+def _over_seeds_cell(b: dict | None, fmt: str) -> str:
+    if b is None:
+        return MISSING
+    if b["ci95"] is None:
+        return format(b["mean"], fmt)
+    lo, hi = b["ci95"]
+    return f"{b['mean']:{fmt}} [{MISSING if lo is None else format(lo, fmt)}, {MISSING if hi is None else format(hi, fmt)}]"
+
+
+def _perturb_seeds_table(t: PerturbTable, ctx: _Ctx) -> str:
+    """Per environment: each level's return and J over training seeds with 95 % intervals, and J at the level
+    against J at noise 0 paired by seed (:func:`smoothpolicy.evaluation.perturbation_over_seeds`)."""
+    from smoothpolicy.evaluation import perturbation_over_seeds
+
+    unit = "noise / RMS" if t.noise_scale == "relative" else "noise std"
+    out = []
+    for env, run in t.envs:
+        records = {}
+        for seed, d in zip(ctx.plan.seeds_of(run), ctx.dirs(run)):
+            rec = ctx.perturb(d, t.noise_scale, t.j_states)
+            if rec is not None:
+                records[seed] = rec
+        rows = [
+            f"| {unit} | seeds | return | J | J_raw | J / J(noise 0), paired by seed | J rises? |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        summary = perturbation_over_seeds(records) if records else {"levels": []}
+        for lv in summary["levels"]:
+            r = lv["J_ratio"]
+            if r is None:
+                ratio, verdict = MISSING, MISSING
+            else:
+                lo, hi = r["ci95"]
+                ratio = f"{r['ratio']:.3f} [{lo:.3f}, {hi:.3f}]"
+                verdict = {True: "yes (interval above 1)", False: "no: lower (interval below 1)"}.get(
+                    r["rises"], "no significant change"
+                )
+            n = len((lv["J"] or {}).get("seeds", []))
+            rows.append(
+                f"| {lv['noise_std']:g} | {n} | {_over_seeds_cell(lv['return'], '.1f')} | "
+                f"{_over_seeds_cell(lv['J'], '.4g')} | {_over_seeds_cell(lv['J_raw'], '.4g')} | {ratio} | {verdict} |"
+            )
+        if not summary["levels"]:
+            rows.append("| " + " | ".join([MISSING] * 7) + " |")
+        scale = (
+            "noise std of each weight/bias tensor = level × its RMS"
+            if t.noise_scale == "relative"
+            else "N(0, std²) on every parameter (the paper's)"
+        )
+        out += [
+            f"**{env}** (SPaCIL runs, {scale}; every level's J on the unperturbed policy's states, "
+            "`--j-states clean`; mean [95 % bootstrap interval over training seeds]):",
+            "",
+            *rows,
+            "",
+        ]
+    return "\n".join(out).rstrip()
 
 
 def _relative_perturb_table(t: PerturbTable, ctx: _Ctx) -> str:
