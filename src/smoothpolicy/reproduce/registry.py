@@ -595,7 +595,7 @@ def _spacil_perturb(preset: str) -> ExperimentSpec:
                 Evaluation(
                     run=spacil.name,
                     call=PerturbCheck(
-                        noise=("0", *levels),
+                        noise=levels,  # perturb-check always adds noise 0 first
                         episodes=episodes,
                         j_trajectories=traj,
                         noise_scale=None if scale == "absolute" else scale,
