@@ -21,6 +21,7 @@ import numpy as np
 from smoothpolicy.evaluation.stats import paired_difference
 from smoothpolicy.runio import atomic_write_bytes, atomic_write_json
 
+# the presets when the screening was registered (session 4); Hopper is 1000 since (the rule's choice)
 CURRENT = {"hopper": (300.0, 1.0), "reacher": (0.01, 0.001)}
 NAME = re.compile(
     r"^(?P<env>[a-z0-9]+)-(?:(?P<gail>gail)|spacil-l1_(?P<l1>[0-9.e+-]+)-l2_(?P<l2>[0-9.e+-]+))-seed(?P<seed>\d+)$"
