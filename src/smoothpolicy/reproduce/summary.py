@@ -611,15 +611,6 @@ def _perturb_levels(t: PerturbTable, ctx: _Ctx, run: str) -> dict[str, list[dict
     return levels
 
 
-def _over_seeds_cell(b: dict | None, fmt: str) -> str:
-    if b is None:
-        return MISSING
-    if b["ci95"] is None:
-        return format(b["mean"], fmt)
-    lo, hi = b["ci95"]
-    return f"{b['mean']:{fmt}} [{MISSING if lo is None else format(lo, fmt)}, {MISSING if hi is None else format(hi, fmt)}]"
-
-
 def _perturb_seeds_table(t: PerturbTable, ctx: _Ctx) -> str:
     """Per environment: each level's return and J over training seeds with 95 % intervals, and J at the level
     against J at noise 0 paired by seed (:func:`smoothpolicy.evaluation.perturbation_over_seeds`)."""
@@ -628,7 +619,7 @@ def _perturb_seeds_table(t: PerturbTable, ctx: _Ctx) -> str:
     unit = "noise / RMS" if t.noise_scale == "relative" else "noise std"
     out = []
     for env, run in t.envs:
-        records = {}
+        records, n_plan = {}, len(ctx.plan.seeds_of(run))
         for seed, d in zip(ctx.plan.seeds_of(run), ctx.dirs(run)):
             rec = ctx.perturb(d, t.noise_scale, t.j_states)
             if rec is not None:
@@ -650,8 +641,8 @@ def _perturb_seeds_table(t: PerturbTable, ctx: _Ctx) -> str:
                 )
             n = len((lv["J"] or {}).get("seeds", []))
             rows.append(
-                f"| {lv['noise_std']:g} | {n} | {_over_seeds_cell(lv['return'], '.1f')} | "
-                f"{_over_seeds_cell(lv['J'], '.4g')} | {_over_seeds_cell(lv['J_raw'], '.4g')} | {ratio} | {verdict} |"
+                f"| {lv['noise_std']:g} | {n} | {_seed_cell(lv['return'], '.1f', n_plan)} | "
+                f"{_seed_cell(lv['J'], '.4g', n_plan)} | {_seed_cell(lv['J_raw'], '.4g', n_plan)} | {ratio} | {verdict} |"
             )
         if not summary["levels"]:
             rows.append("| " + " | ".join([MISSING] * 7) + " |")
