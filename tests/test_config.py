@@ -45,8 +45,8 @@ def _other_value(name: str, hint, current):
         return choices[0] if choices else None
     if inner is bool:
         return str(not current).lower()
-    if inner is int:
-        return str((current or 0) + 1)
+    if inner is int:  # (abs: -1, gSDE's "once per rollout", goes to 2, not to the invalid 0)
+        return str(abs(current or 0) + 1)
     if inner is float:
         return "1.0" if math.isinf(current) else str(current / 2 if current else 0.5)
     if typing.get_origin(inner) is tuple:

@@ -8,7 +8,10 @@ since for one intended change: the smoothness-zoo's SB3 runs gained a spectral-n
 item 6; every step of before unchanged, in the same order), and once for `veronica-ppo`'s PPO steps becoming
 resumable (`train ppo --resume`: `resumable` False -> True on those 10 steps, every other field of every step
 unchanged), and once for `spacil-perturb`'s added `perturb-check --j-states clean` steps of both noise scales
-from noise 0 (issue 17 item 6; appended: every step of before unchanged, in the same order)."""
+from noise 0 (issue 17 item 6; appended: every step of before unchanged, in the same order), and once for the
+smoothness-zoo's PPO runs taking rl-baselines3-zoo's Pendulum-v1 row (issue 16: argv and identity of those 132
+steps, in every preset and variant, gain ``--learning-rate 0.001 --n-steps 1024 --n-envs 4 --gamma 0.9 --use-sde
+true --sde-sample-freq 4``; every other field of every step unchanged)."""
 
 from __future__ import annotations
 

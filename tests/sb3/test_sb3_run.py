@@ -259,8 +259,73 @@ def test_zoo_is_rl_baselines3_zoos_pendulum_sac_row_and_other_rows_are_refused(t
     out = tmp_path / "r"
     assert main(["train", "sb3-sac", "--preset", "zoo", "--env", "Hopper-v5", "--out", str(out)]) == 2
     assert "no rl-baselines3-zoo row for sb3-sac on Hopper-v5" in capsys.readouterr().err and not out.exists()
-    with pytest.raises(SystemExit):  # sb3-ppo has quick only (argparse's choices: exit 2)
-        _cfg("sb3-ppo", "--preset", "zoo")
+    assert main(["train", "sb3-ppo", "--preset", "zoo", "--env", "Hopper-v5", "--out", str(out)]) == 2
+    assert "no rl-baselines3-zoo row for sb3-ppo on Hopper-v5" in capsys.readouterr().err and not out.exists()
+
+
+def test_zoo_ppo_is_rl_baselines3_zoos_pendulum_row():
+    from smoothpolicy.sb3.run import SB3_ZOO
+
+    zoo = _cfg("sb3-ppo", "--preset", "zoo")
+    assert zoo == SB3_ZOO[("sb3-ppo", "Pendulum-v1")]
+    # hyperparams/ppo.yml, Pendulum-v1: n_envs 4, n_timesteps 1e5, n_steps 1024, gae_lambda 0.95, gamma 0.9,
+    # n_epochs 10, ent_coef 0.0, learning_rate 1e-3, clip_range 0.2, use_sde True, sde_sample_freq 4 (gae_lambda,
+    # n_epochs, ent_coef, clip_range: SB3's defaults, which SB3Config does not change)
+    want = {"steps": 100_000, "n_envs": 4, "n_steps": 1024, "gamma": 0.9, "learning_rate": 1e-3, "use_sde": True,
+            "sde_sample_freq": 4}  # fmt: skip
+    quick = _cfg("sb3-ppo").to_json()
+    assert {k: v for k, v in zoo.to_json().items() if quick[k] != v} == want
+
+
+def test_n_envs_gsde_and_gamma_train_exactly_sb3s_ppo(tmp_path):
+    """`--n-envs 2 --use-sde true --sde-sample-freq 4 --gamma 0.9` at coefficient 0 is SB3's PPO on a
+    DummyVecEnv of two Monitor-wrapped copies, bit for bit."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    out = tmp_path / "ppo"
+    rc = main(["train", "sb3-ppo", "--env", "Pendulum-v1", "--hidden", "8", "--n-envs", "2", "--use-sde", "true",
+               "--sde-sample-freq", "4", "--gamma", "0.9", "--n-steps", "32", "--batch-size", "32", "--steps", "192",
+               "--eval-episodes", "0", "--no-progress", "--seed", "3", "--out", str(out)])  # fmt: skip
+    assert rc == 0
+    ours, params = _params(out, "sb3-ppo")
+    assert (ours.n_envs, ours.use_sde, ours.sde_sample_freq, ours.gamma) == (2, True, 4, 0.9)
+    venv = DummyVecEnv([lambda: Monitor(gym.make("Pendulum-v1")) for _ in range(2)])
+    ref = PPO("MlpPolicy", venv, n_steps=32, batch_size=32, gamma=0.9, use_sde=True, sde_sample_freq=4, seed=3,
+              device="cpu", policy_kwargs=dict(net_arch=[8]))  # fmt: skip
+    ref.learn(192)
+    assert ref.num_timesteps == ours.num_timesteps == 192
+    assert _bitwise(ref.policy.state_dict(), params)
+    # a record where the step count (2 per step) first reaches each multiple of 192 // 50 = 3: 4, 6, 10, 12, ...
+    steps = [r["timesteps"] for r in _metrics(out)]
+    assert steps == sorted({2 * -(-3 * k // 2) for k in range(1, 65)}) and steps[:4] == [4, 6, 10, 12]
+
+
+def test_a_two_copy_ppo_run_resumes_bit_for_bit(tmp_path, capsys):
+    extra = ["--n-envs", "2", "--n-steps", "40", "--batch-size", "40", "--use-sde", "true", "--gamma", "0.9"]
+    full, short = tmp_path / "full", tmp_path / "short"
+    assert _train("sb3-ppo", full, 560, extra) == 0
+    assert _train("sb3-ppo", short, 400, extra) == 0  # 200 steps per copy: both episodes just ended
+    capsys.readouterr()
+    assert _train("sb3-ppo", short, 560, extra, "--resume") == 0
+    assert "resumed exactly" in capsys.readouterr().out
+    (a, pa), (b, pb) = _params(full, "sb3-ppo"), _params(short, "sb3-ppo")
+    assert a.num_timesteps == b.num_timesteps == 560 and _bitwise(pa, pb)
+    steps = [r["timesteps"] for r in _metrics(short)]  # spacing: --steps // 50 of each call (400, then 560)
+    assert steps == sorted(set(steps)) and 560 - 560 // 50 < steps[-1] <= 560
+
+
+@pytest.mark.parametrize(
+    "args, word",
+    [(["--n-envs", "0"], "n_envs"), (["--gamma", "1.5"], "gamma"), (["--sde-sample-freq", "0"], "sde_sample_freq"),
+     (["--use-sde", "maybe"], "use_sde")],
+)  # fmt: skip
+def test_bad_vector_or_gsde_settings_exit_2(tmp_path, capsys, args, word):
+    out = tmp_path / "bad"
+    assert main(["train", "sb3-ppo", "--steps", "10", "--no-progress", "--out", str(out), *args]) == 2
+    assert word in capsys.readouterr().err and not out.exists()
 
 
 def test_the_learning_rate_reaches_sb3_and_the_preset_is_recorded(tmp_path):

@@ -311,10 +311,11 @@ def _add_train_sb3(tsub: argparse._SubParsersAction, name: str) -> None:
         epilog=f"examples:\n  smoothpolicy train {name} --env Pendulum-v1 --reg lcp --coef 0.1 --steps 20000 "
         f"--out runs/pendulum-{name}-lcp\n  smoothpolicy train {name} --env Pendulum-v1 --reg lcp --coef 0.1 --steps "
         f"40000 --out runs/pendulum-{name}-lcp --resume   # continue to 40000 steps in all"
-        + ("\n  smoothpolicy train sb3-sac --preset zoo --reg lcp --coef 0.1 --out runs/pendulum-sac-zoo-lcp"
-           "   # rl-baselines3-zoo's Pendulum-v1 row" if name == "sb3-sac" else ""),
+        + f"\n  smoothpolicy train {name} --preset zoo --reg lcp --coef 0.1 --out runs/pendulum-{name}-zoo-lcp"
+        "   # rl-baselines3-zoo's Pendulum-v1 row",
     )  # fmt: skip
-    zoo = " or zoo (rl-baselines3-zoo's tuned row: Pendulum-v1)" if "zoo" in PRESET_NAMES[name] else ""
+    zoo = (" or zoo (rl-baselines3-zoo's tuned row: Pendulum-v1" + (", 4 copies with gSDE)" if algo == "PPO" else ")")
+           if "zoo" in PRESET_NAMES[name] else "")  # fmt: skip
     add_run_options(p, SB3Config, ("algorithm",), PRESET_NAMES[name], preset_help=f"quick (SB3's defaults){zoo}",
                     resume_help="continue the run in --out from its checkpoint up to --steps in all (the other "
                     "options as the run's)")  # fmt: skip

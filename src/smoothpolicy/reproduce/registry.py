@@ -661,6 +661,16 @@ ZOO_SB3: tuple[tuple[str, str, Fields], ...] = (  # (label, name, SB3Config fiel
 ZOO_SB3_STEPS = {"quick": {"ppo": 100_000, "sac": 15_000}, "paper": {"ppo": 500_000, "sac": 50_000}}
 
 
+def zoo_ppo_fields() -> Fields:
+    """The fields in which rl-baselines3-zoo's PPO row for Pendulum-v1 (``sb3.run.SB3_ZOO``) differs from SB3's
+    defaults, but for the steps: the zoo's PPO uses them (SB3's defaults do not learn the swing-up in 100k
+    steps: docs/ZOO.md), so every PPO run is that row plus its smoothness options."""
+    from smoothpolicy.sb3.run import SB3_ZOO, SB3Config
+
+    row, default = SB3_ZOO[("sb3-ppo", "Pendulum-v1")].to_json(), SB3Config().to_json()
+    return tuple((k, v) for k, v in row.items() if v != default[k] and k not in ("steps", "algorithm"))
+
+
 def _smoothness_zoo(preset: str) -> ExperimentSpec:
     kuka = []
     for label, reg, extra in ZOO_KUKA3:
@@ -675,7 +685,8 @@ def _smoothness_zoo(preset: str) -> ExperimentSpec:
     for algo in ("ppo", "sac"):
         steps = ZOO_SB3_STEPS[preset][algo]
         for label, short, options in ZOO_SB3:
-            fields = (("env", "Pendulum-v1"), ("steps", steps), ("eval_episodes", 20), *options)
+            zoo = zoo_ppo_fields() if algo == "ppo" else ()
+            fields = (("env", "Pendulum-v1"), ("steps", steps), *zoo, ("eval_episodes", 20), *options)
             sb3.append(Run(
                 name=f"pendulum-{algo}-{short}",
                 call=TrainSB3(algorithm=f"sb3-{algo}", fields=fields),
@@ -711,8 +722,9 @@ def _smoothness_zoo(preset: str) -> ExperimentSpec:
             "Coefficients are untuned starting points (VERONICA's preset α for every regularizer; SB3: CAPS "
             "α = β = 0.5, LCP α = 0.1, AR/SAR α = 1 with ε = 0.05 in raw observation units); the kuka3 none, "
             "Gaussian, AR and SAR runs are veronica-table1's. Spectral norm is the network option with no "
-            "penalty. SB3 runs use SB3's default hyperparameters; `quick` PPO on Pendulum-v1 may not learn the "
-            "swing-up at this budget. docs/SMOOTHNESS.md describes each method.",
+            "penalty. PPO runs use rl-baselines3-zoo's Pendulum-v1 row (4 copies, n_steps 1024, gamma 0.9, "
+            "learning rate 1e-3, gSDE every 4 steps; SB3's defaults do not learn the swing-up in 100k steps), "
+            "SAC runs SB3's defaults. docs/SMOOTHNESS.md describes each method.",
         ),
     )
 

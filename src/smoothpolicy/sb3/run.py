@@ -16,8 +16,7 @@ environment that is a smoothpolicy task (``smoothpolicy/<Name>-v0``) ``config.js
 
 Presets are named config instances (:data:`SB3_PRESETS`): ``quick`` is :class:`SB3Config`'s defaults (SB3's own
 hyperparameters, any environment); ``zoo`` is rl-baselines3-zoo's tuned row for the algorithm and environment
-(:data:`SB3_ZOO`: SAC on Pendulum-v1; the zoo's PPO row for Pendulum-v1 needs gSDE and 4 environments, which
-this command does not offer, so ``train sb3-ppo`` has ``quick`` only).
+(:data:`SB3_ZOO`: PPO and SAC on Pendulum-v1; PPO's row trains 4 environment copies with gSDE).
 
 Requirements: a Box observation space (flat vectors) and a bounded Box action space; SB3's default
 ``MlpPolicy`` (a flatten extractor without weights) with ``net_arch = hidden``.
@@ -71,6 +70,12 @@ class SB3Config:
         n_steps: PPO: steps per rollout (SB3's default 2048).
         batch_size: mini-batch size; 0 = SB3's default (PPO 64, SAC 256).
         learning_starts: SAC: steps before the first update (SB3's default 100).
+        n_envs: environment copies stepped together (SB3's ``DummyVecEnv``; copy i reset with seed + i).
+        gamma: discount factor (SB3's default 0.99).
+        use_sde: generalized state-dependent exploration (SB3's ``use_sde``; the deterministic policy, which the
+            smoothness term and ``policy.pt`` use, is the mean either way).
+        sde_sample_freq: gSDE: draw a new noise matrix every this many steps (-1: once per rollout, SB3's
+            default).
         eval_episodes: episodes of ``eval-final.json`` after training (0: none).
         torch_threads: CPU threads.
     """
@@ -95,18 +100,30 @@ class SB3Config:
     n_steps: int = 2048
     batch_size: int = 0
     learning_starts: int = 100
+    n_envs: int = 1
+    gamma: float = 0.99
+    use_sde: bool = False
+    sde_sample_freq: int = -1
     eval_episodes: int = 10
     torch_threads: int = 1
 
     def __post_init__(self) -> None:
         check(
             self,
-            positive_int=("steps", "torch_threads", "n_steps"),
+            positive_int=("steps", "torch_threads", "n_steps", "n_envs"),
             nonneg_int=("adv_steps", "lcp_projections", "batch_size", "learning_starts", "eval_episodes"),
             positive=("eps", "spatial_std", "learning_rate"),
             nonneg=("coef", "temporal_coef", "lr_adv", "init_std"),
+            unit=("gamma",),
             widths=("hidden",),
         )
+        if not isinstance(self.use_sde, bool):
+            raise UsageError(f"use_sde must be true or false, got {self.use_sde!r}.")
+        freq = self.sde_sample_freq
+        if isinstance(freq, bool) or not isinstance(freq, int) or freq < -1 or freq == 0:
+            raise UsageError(
+                f"sde_sample_freq must be -1 (once per rollout) or an integer >= 1, got {freq!r}."
+            )
         if self.reg not in KINDS:  # also covered by the Literal check; kept for a direct constructor call
             raise UsageError(f"reg must be one of {', '.join(KINDS)}, got {self.reg!r}.")
 
@@ -124,13 +141,18 @@ class SB3Config:
 # ----------------------------------------------------------------------------------------- presets
 # Presets are named config instances (DESIGN.md conventions, 2). quick: SB3Config's defaults, i.e. SB3's own
 # hyperparameters (a 2-core laptop: Pendulum-v1 in minutes). zoo: the rows of rl-baselines3-zoo's
-# hyperparams/<algo>.yml ("Pendulum-v1: n_timesteps 20000, learning_rate 1e-3" for SAC), the rest SB3's defaults
-# as there; one row per (algorithm, environment), the environment fixed by the row.
+# hyperparams/<algo>.yml ("Pendulum-v1: n_timesteps 20000, learning_rate 1e-3" for SAC; for PPO "n_envs 4,
+# n_timesteps 1e5, n_steps 1024, gae_lambda 0.95, gamma 0.9, n_epochs 10, ent_coef 0.0, learning_rate 1e-3,
+# clip_range 0.2, use_sde True, sde_sample_freq 4", of which gae_lambda, n_epochs, ent_coef and clip_range are
+# SB3's defaults), the rest SB3's defaults as there; one row per (algorithm, environment), the environment
+# fixed by the row.
 SB3_QUICK: MappingProxyType[str, SB3Config] = MappingProxyType(
     {"sb3-ppo": SB3Config(algorithm="sb3-ppo"), "sb3-sac": SB3Config(algorithm="sb3-sac")}
 )
 SB3_ZOO: MappingProxyType[tuple[str, str], SB3Config] = MappingProxyType({
     ("sb3-sac", "Pendulum-v1"): SB3Config(algorithm="sb3-sac", env="Pendulum-v1", steps=20_000, learning_rate=1e-3),
+    ("sb3-ppo", "Pendulum-v1"): SB3Config(algorithm="sb3-ppo", env="Pendulum-v1", steps=100_000, n_envs=4, n_steps=1024,
+                                          gamma=0.9, learning_rate=1e-3, use_sde=True, sde_sample_freq=4),
 })  # fmt: skip
 
 
@@ -150,7 +172,7 @@ SB3_PRESETS = Presets(
     zoo=_zoo,
 )
 # the preset names each algorithm has a row of (for `--preset`'s choices)
-PRESET_NAMES = {"sb3-ppo": ("quick",), "sb3-sac": ("quick", "zoo")}
+PRESET_NAMES = {"sb3-ppo": ("quick", "zoo"), "sb3-sac": ("quick", "zoo")}
 
 
 def task_of_env(env_id: str) -> str | None:
@@ -285,7 +307,8 @@ def resume_differences(saved: dict[str, Any], now: dict[str, Any]) -> list[str]:
 
 
 def make_model(cfg: SB3Config, env: Any):
-    """The SmoothPPO / SmoothSAC model of ``cfg`` on ``env`` (SB3's defaults for everything else)."""
+    """The SmoothPPO / SmoothSAC model of ``cfg`` on ``env`` (SB3's defaults for everything else; ``cfg.n_envs``
+    is ``env``'s business: :func:`make_env`)."""
     from smoothpolicy.sb3.algorithms import SmoothPPO, SmoothSAC
 
     ppo = cfg.algorithm == "sb3-ppo"
@@ -296,9 +319,11 @@ def make_model(cfg: SB3Config, env: Any):
     )
     if cfg.batch_size:
         kw["batch_size"] = cfg.batch_size
+    if cfg.use_sde:
+        kw.update(use_sde=True, sde_sample_freq=cfg.sde_sample_freq)
     return cls("MlpPolicy", env, learning_rate=cfg.learning_rate, smoothness=cfg.regularizer(), smoothness_coef=cfg.coef,
                temporal_coef=cfg.temporal_coef, spectral_norm=cfg.spectral_norm, seed=cfg.seed, device="cpu",
-               verbose=0, policy_kwargs=dict(net_arch=list(cfg.hidden)), **kw)  # fmt: skip
+               verbose=0, gamma=cfg.gamma, policy_kwargs=dict(net_arch=list(cfg.hidden)), **kw)  # fmt: skip
 
 
 def _check_env(cfg: SB3Config):
@@ -344,8 +369,10 @@ def train(
     (``resumed_exactly``); from mid-episode the environment starts a new episode (its state is in no SB3 file).
     ``preset`` is recorded beside the config.
     """
+    import gymnasium as gym
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
 
     from smoothpolicy.runio import progress_bar
     from smoothpolicy.sb3.algorithms import SmoothPPO, SmoothSAC
@@ -357,8 +384,12 @@ def train(
         training_state,
     )
 
-    recorder = ResetRecorder(_check_env(cfg))  # every check before the folder is touched
-    env = Monitor(recorder)
+    first = _check_env(cfg)  # every check before the folder is touched
+    # one ResetRecorder per environment copy (n_envs == 1: SB3 wraps the Monitor in its DummyVecEnv itself)
+    recorders = [ResetRecorder(first)] + [ResetRecorder(gym.make(cfg.env)) for _ in range(cfg.n_envs - 1)]
+    env = (
+        Monitor(recorders[0]) if cfg.n_envs == 1 else DummyVecEnv([lambda r=r: Monitor(r) for r in recorders])
+    )
     task = task_of_env(cfg.env)
     record = {**cfg.to_json(), **({"task": task} if task else {})}
     differ = resume_differences
@@ -379,13 +410,13 @@ def train(
         model, n_records, exact = make_model(cfg, env), 0, None
     else:
         model = load_model(SmoothPPO if cfg.algorithm == "sb3-ppo" else SmoothSAC, state, env)
-        restore_training_state(model, state, recorder)
+        restore_training_state(model, state, recorders)
         n_records = int(state["metrics_records"])
         run.truncate_metrics(n_records)  # the records after the checkpoint are written again
         exact = None
 
     def checkpoint() -> None:
-        run.save_checkpoint(training_state(model, recorder, metrics_records=n_records))
+        run.save_checkpoint(training_state(model, recorders, metrics_records=n_records))
 
     class _Log(BaseCallback):
         def __init__(self) -> None:
@@ -413,11 +444,11 @@ def train(
 
         def _on_step(self) -> bool:
             nonlocal n_records
-            self.bar.update(1)
+            self.bar.update(cfg.n_envs)  # one step of each copy
             for info in self.locals.get("infos", []):
                 if info.get("episode") is not None:
                     self.returns.append(float(info["episode"]["r"]))
-            if self.num_timesteps % every == 0:
+            if self.num_timesteps // every > (self.num_timesteps - cfg.n_envs) // every:  # crossed a multiple
                 n_records += 1
                 run.log({"iteration": n_records, "timesteps": int(self.num_timesteps),
                          "ep_return_mean": float(np.mean(self.returns)) if self.returns else None,
