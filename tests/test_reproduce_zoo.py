@@ -106,3 +106,43 @@ def _ctx(p):
     from smoothpolicy.reproduce.summary import _Ctx
 
     return _Ctx(p)
+
+
+def test_zoo_paired_against_none_by_seed(tmp_path):
+    """LCP's J is half of none's and its FFT smoothness twice, on every seed, and its return 10 higher: every
+    resample of the seeds gives exactly those, so the intervals are the points and the verdicts certain; a
+    third method with one seed only has no paired row."""
+    from smoothpolicy.reproduce.summary import zoo_paired
+
+    p = plan("smoothness-zoo", "quick", runs_root=tmp_path / "r", reports_root=tmp_path / "rep")
+    sac_table = p.spec.tables[2]
+    for seed in range(3):
+        for name, ret, fft, j in (("none", -200.0, 1.0, 4.0), ("lcp", -190.0, 2.0, 2.0)):
+            base = -10.0 * seed  # seeds differ; the pairing removes it
+            _write(p.run_path(f"pendulum-sac-{name}", seed) / "eval-final.json",
+                   {"split": "test", "episodes": {"return": [ret + base - 1, ret + base + 1],
+                                                  "fft_smoothness": [fft * (1 + seed)] * 2, "action_tv": [0.1, 0.1]},
+                    "J": j * (1 + seed), "lipschitz_bound": 5.0})  # fmt: skip
+    _write(p.run_path("pendulum-sac-ar", 0) / "eval-final.json",
+           {"split": "test", "episodes": {"return": [-150.0], "fft_smoothness": [1.0], "action_tv": [0.1]},
+            "J": 1.0, "lipschitz_bound": 5.0})  # fmt: skip
+    rows = zoo_numbers(sac_table, _ctx(p))
+    paired = {r["label"]: r for r in zoo_paired(rows)}
+    lcp = paired["LCP"]
+    assert lcp["seeds"] == [0, 1, 2]
+    assert lcp["measure_diff"]["difference"] == pytest.approx(10.0)
+    assert (
+        lcp["measure_diff"]["ci95"] == pytest.approx([10.0, 10.0]) and lcp["measure_diff"]["verdict"] == "B"
+    )
+    assert lcp["J_ratio"]["ratio"] == pytest.approx(0.5) and lcp["J_ratio"]["ci95"] == pytest.approx(
+        [0.5, 0.5]
+    )
+    assert (
+        lcp["fft_smoothness_ratio"]["ratio"] == pytest.approx(2.0)
+        and lcp["fft_smoothness_ratio"]["verdict"] == "B"
+    )
+    assert paired["AR (SR²L)"]["measure_diff"] is None  # one seed: no interval, no row
+    text = render_table(sac_table, p)
+    line = next(ln for ln in text.splitlines() if ln.startswith("| LCP | 3 | ") and "better" in ln)
+    assert "| smoother |" in line and "| rougher |" in line and f"{sci(10.0)} [" in line
+    assert not any(ln.startswith("| AR (SR²L) | 1 | ") and "n.s." in ln for ln in text.splitlines())

@@ -971,24 +971,88 @@ def zoo_numbers(t: ZooTable, ctx: _Ctx) -> list[dict[str, Any]]:
 
     rows = []
     for label, run in t.rows:
-        per = [n for n in (_seed_numbers(t, d) for d in ctx.dirs(run)) if n is not None]
+        numbers = [(s, _seed_numbers(t, d)) for s, d in zip(ctx.plan.seeds_of(run), ctx.dirs(run))]
+        per = [(s, n) for s, n in numbers if n is not None]
         row: dict[str, Any] = {"label": label, "run": run, "seeds": len(per), "per_seed": []}
-        pooled = [v for n in per for v in n["measure"]]
+        pooled = [v for _, n in per for v in n["measure"]]
         finite = [v for v in pooled if v is not None and math.isfinite(v)]
         row["episodes"] = len(pooled)
         row["measure"] = float(np.mean(finite)) if finite else None
         row["measure_ci95"] = bootstrap_ci(pooled, "task_error_mean") if finite else None
-        for n in per:
+        for seed, n in per:
             vals = [v for v in n["measure"] if v is not None and math.isfinite(v)]
-            row["per_seed"].append(
-                {"measure": float(np.mean(vals)) if vals else None, **{k: n.get(k) for k, _ in ZOO_METRICS}}
-            )
+            row["per_seed"].append({"seed": seed, "measure": float(np.mean(vals)) if vals else None,
+                                    **{k: n.get(k) for k, _ in ZOO_METRICS}})  # fmt: skip
         for key, _ in ZOO_METRICS:
             vals = [q[key] for q in row["per_seed"] if q[key] is not None and math.isfinite(q[key])]
             row[key] = float(np.mean(vals)) if vals else None
             row[f"{key}_ci95"] = bootstrap_ci(vals, "task_error_mean") if len(vals) > 1 else None
         rows.append(row)
     return rows
+
+
+ZOO_PAIRED = ("fft_smoothness", "J")  # smoothness measures compared as a ratio to the first row's
+
+
+def _pair_values(mine: dict, base: dict, shared: list, key: str) -> tuple[list[float], list[float]] | None:
+    a, b = [mine[k][key] for k in shared], [base[k][key] for k in shared]
+    ok = len(shared) >= 2 and all(v is not None and math.isfinite(v) for v in a + b)
+    return (a, b) if ok else None
+
+
+def zoo_paired(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Every row after the first (the baseline, ``none``) against it, paired by training seed (the seeds both
+    have): ``measure_diff`` (row − baseline of the per-seed mean task measure, ``paired_difference``) and, for
+    each of :data:`ZOO_PAIRED`, ``<metric>_ratio`` (row / baseline of the per-seed values, ``paired_ratio``);
+    each ``None`` below 2 shared seeds or where a value is missing."""
+    from smoothpolicy.evaluation.stats import paired_difference, paired_ratio
+
+    if not rows:
+        return []
+    base = {q["seed"]: q for q in rows[0]["per_seed"]}
+    out = []
+    for r in rows[1:]:
+        mine = {q["seed"]: q for q in r["per_seed"]}
+        shared = sorted(set(mine) & set(base))
+        res: dict[str, Any] = {"label": r["label"], "seeds": shared}
+        pair = _pair_values(mine, base, shared, "measure")
+        res["measure_diff"] = paired_difference(*pair, "task_error_mean") if pair else None
+        for key in ZOO_PAIRED:
+            pair = _pair_values(mine, base, shared, key)
+            res[f"{key}_ratio"] = paired_ratio(*pair) if pair and min(pair[1]) > 0 else None
+        out.append(res)
+    return out
+
+
+def _zoo_paired_lines(rows: list[dict[str, Any]], lower_better: bool) -> list[str]:
+    paired = [r for r in zoo_paired(rows) if r["measure_diff"] is not None]
+    if not paired:
+        return []
+    base = rows[0]["label"]
+    # verdict "A": the row's value is lower (its interval lies below 0)
+    task_word = {"A": "better", "B": "worse"} if lower_better else {"A": "worse", "B": "better"}
+    lines = [
+        "",
+        f"Paired against {base}, by training seed (the seeds both have; 95 % paired bootstrap over the seeds, "
+        f"with 3 seeds a rough one): the task measure's difference (method − {base}) and the smoothness "
+        f"measures' ratio (method / {base}). 'better' / 'worse' / 'smoother' / 'rougher' only where the "
+        "interval excludes 0 (a ratio: 1), else 'n.s.' (no significant difference).",
+        "",
+        f"| method | seeds | task measure − {base} | | FFT smoothness ratio | | J ratio | |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in paired:
+        d = r["measure_diff"]
+        cells = [_with_ci(d["difference"], d["ci95"]), task_word.get(d["verdict"], "n.s.")]
+        for key in ZOO_PAIRED:
+            q = r[f"{key}_ratio"]
+            if q is None:
+                cells += [MISSING, ""]
+            else:
+                word = {"A": "smoother", "B": "rougher"}.get(q["verdict"], "n.s.")
+                cells += [_with_ci(q["ratio"], q["ci95"]), word]
+        lines.append(f"| {r['label']} | {len(r['seeds'])} | " + " | ".join(cells) + " |")
+    return lines
 
 
 def _zoo_plot(t: ZooTable, rows: list[dict[str, Any]], out: Path, measure: str) -> Path | None:
@@ -1026,8 +1090,8 @@ def _zoo_table(t: ZooTable, ctx: _Ctx) -> str:
         "",
         f"Task measure: {measure}, the mean over all seeds' test episodes [95 % bootstrap interval]. "
         f"{head}: mean over the seeds [95 % bootstrap interval over the seeds; with 3 seeds a rough one]. "
-        "Smoothness measures, lower is smoother. No method is called better than another here: that needs "
-        "the paired interval (`smoothpolicy compare`).",
+        "Smoothness measures, lower is smoother. No method is called better or smoother in this table: "
+        "the paired table below does that.",
         "",
         f"| method | seeds | {'task error' if t.source == 'robustness' else 'return'} | {head} |",
         "|---|---|---|" + "---|" * len(ZOO_METRICS),
@@ -1039,6 +1103,7 @@ def _zoo_table(t: ZooTable, ctx: _Ctx) -> str:
         cells = [_with_ci(r["measure"], r["measure_ci95"])]
         cells += [_with_ci(r[k], r[f"{k}_ci95"]) for k, _ in ZOO_METRICS]
         lines.append(f"| {r['label']} | {r['seeds']} | " + " | ".join(cells) + " |")
+    lines += _zoo_paired_lines(rows, lower_better=t.source == "robustness")
     path = _zoo_plot(t, rows, ctx.plan.report_dir, measure)
     if path is not None:
         lines += ["", f"![{t.title}: smoothness against performance]({path.name})"]
