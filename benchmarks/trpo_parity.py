@@ -330,7 +330,7 @@ def _boot_means(values: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 
 def summarize(setting: Setting, results: dict[tuple[str, int], dict[str, Any]]) -> dict[str, Any]:
     """Per budget point and arm: the mean over seeds of each seed's mean evaluation return, its 95 %
-    bootstrap interval over seeds, and the ratio to ``sb3`` with its interval."""
+    bootstrap interval over seeds, and the ratios to ``sb3`` and ``sb3-zoo`` (where they ran) with intervals."""
     rows = []
     for point in setting.points():
         row: dict[str, Any] = {"env_steps": point}
@@ -352,27 +352,35 @@ def summarize(setting: Setting, results: dict[tuple[str, int], dict[str, Any]]) 
                 "ci95": [float(q) for q in np.quantile(boot, [0.025, 0.975])],
                 "seeds": vals,
             }
-        if "sb3" in per_arm:
-            ref = _boot_means(per_arm["sb3"], np.random.default_rng(BOOT_SEED + 1))
+        # each arm's ratio to sb3 (the parity target) and to sb3-zoo (the default-vs-rl-zoo target)
+        for ref_arm, key, ci_key in (
+            ("sb3", "ratio_to_sb3", "ratio_ci95"),
+            ("sb3-zoo", "ratio_to_zoo", "ratio_zoo_ci95"),
+        ):
+            if ref_arm not in per_arm or per_arm[ref_arm].mean() == 0:
+                continue
+            ref = _boot_means(per_arm[ref_arm], np.random.default_rng(BOOT_SEED + 1))
             for arm, v in per_arm.items():
-                if arm == "sb3" or per_arm["sb3"].mean() == 0:
+                if arm == ref_arm:
                     continue
                 ratio = _boot_means(v, np.random.default_rng(BOOT_SEED)) / ref
-                row[arm]["ratio_to_sb3"] = float(v.mean() / per_arm["sb3"].mean())
-                row[arm]["ratio_ci95"] = [float(q) for q in np.quantile(ratio, [0.025, 0.975])]
+                row[arm][key] = float(v.mean() / per_arm[ref_arm].mean())
+                row[arm][ci_key] = [float(q) for q in np.quantile(ratio, [0.025, 0.975])]
         rows.append(row)
     return {"setting": asdict(setting), "points": rows}
 
 
 def markdown(summaries: list[dict[str, Any]]) -> str:
-    """The report's tables: mean return over seeds [95 % interval] per arm, and each arm's ratio to sb3."""
+    """The report's tables: mean return over seeds [95 % interval] per arm, and each arm's ratio to sb3 and to
+    sb3-zoo (where those arms ran)."""
     lines = []
     for s in summaries:
         st = s["setting"]
         arms = st["arms"]
         ratios = [a for a in arms if a != "sb3"] if "sb3" in arms else []
+        zoo = [a for a in arms if a not in ("sb3", "sb3-zoo")] if "sb3-zoo" in arms else []
         lines += [f"### {st['env_id']}, {len(st['seeds'])} seeds, {st['steps']:,} steps", ""]
-        header = ["env steps", *arms, *(f"{a} / sb3" for a in ratios)]
+        header = ["env steps", *arms, *(f"{a} / sb3" for a in ratios), *(f"{a} / sb3-zoo" for a in zoo)]
         lines += ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
         for row in s["points"]:
             cells = [f"{row['env_steps']:,}"]
@@ -386,6 +394,13 @@ def markdown(summaries: list[dict[str, Any]]) -> str:
                 cells.append(
                     f"{a['ratio_to_sb3']:.2f} [{a['ratio_ci95'][0]:.2f}, {a['ratio_ci95'][1]:.2f}]"
                     if "ratio_to_sb3" in a
+                    else "–"
+                )
+            for arm in zoo:
+                a = row.get(arm, {})
+                cells.append(
+                    f"{a['ratio_to_zoo']:.2f} [{a['ratio_zoo_ci95'][0]:.2f}, {a['ratio_zoo_ci95'][1]:.2f}]"
+                    if "ratio_to_zoo" in a
                     else "–"
                 )
             lines.append("| " + " | ".join(cells) + " |")
