@@ -691,7 +691,7 @@ def _smoothness_zoo(preset: str) -> ExperimentSpec:
                 name=f"pendulum-{algo}-{short}",
                 call=TrainSB3(algorithm=f"sb3-{algo}", fields=fields),
                 label=label, done_file=run_files.eval_file_name("final"), resumable=True,
-                quick_s=600 if algo == "ppo" else 900,
+                quick_s=180 if algo == "ppo" else 420,  # measured: 142 s and 286–494 s (2 jobs on 2 cores)
             ))  # fmt: skip
     pairs = lambda runs: tuple((r.label, r.name) for r in runs)  # noqa: E731
     return ExperimentSpec(
