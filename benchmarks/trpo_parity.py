@@ -389,20 +389,13 @@ def markdown(summaries: list[dict[str, Any]]) -> str:
                 cells.append(
                     "–" if a is None else f"{a['mean']:.0f} [{a['ci95'][0]:.0f}, {a['ci95'][1]:.0f}]"
                 )
-            for arm in ratios:
-                a = row.get(arm, {})
-                cells.append(
-                    f"{a['ratio_to_sb3']:.2f} [{a['ratio_ci95'][0]:.2f}, {a['ratio_ci95'][1]:.2f}]"
-                    if "ratio_to_sb3" in a
-                    else "–"
-                )
-            for arm in zoo:
-                a = row.get(arm, {})
-                cells.append(
-                    f"{a['ratio_to_zoo']:.2f} [{a['ratio_zoo_ci95'][0]:.2f}, {a['ratio_zoo_ci95'][1]:.2f}]"
-                    if "ratio_to_zoo" in a
-                    else "–"
-                )
+            for names, key, ci in (
+                (ratios, "ratio_to_sb3", "ratio_ci95"),
+                (zoo, "ratio_to_zoo", "ratio_zoo_ci95"),
+            ):
+                for arm in names:
+                    a = row.get(arm, {})
+                    cells.append(f"{a[key]:.2f} [{a[ci][0]:.2f}, {a[ci][1]:.2f}]" if key in a else "–")
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
     return "\n".join(lines)
