@@ -15,6 +15,9 @@ Arms (``--arms``):
 - ``sb3-zoo``: sb3-contrib's TRPO with rl-baselines3-zoo's tuned MuJoCo hyperparameters (2 copies × 1024
   steps, minibatch 128, γ 0.99, λ 0.95, CG 25 / damping 0.1, 20 critic epochs at 1e-3, observation and
   reward normalization, SB3's default 64-64 tanh networks with orthogonal init): the issue's second target.
+- ``ours-zoo``: our TRPO with the ``zoo`` preset (``expert --preset zoo``: the same row, sb3-contrib's update
+  ``SB3_MATCHING`` with orthogonal init, :class:`~smoothpolicy.algorithms.trpo.RewardScaler` for the reward
+  normalization); its batch is the preset's 2048, not ``--steps``' 5000 of the other arms of ours.
 
 Every arm and seed is evaluated every ``--every`` environment steps (and at the end) by its mean action on
 the same ``--eval-episodes`` seeded episodes (paired starts). The report gives, per budget point, each
@@ -50,7 +53,7 @@ from typing import Any
 import numpy as np
 import torch
 
-ARMS = ("ours", "ours-sb3", "sb3", "sb3-zoo")
+ARMS = ("ours", "ours-sb3", "sb3", "sb3-zoo", "ours-zoo")
 # ``ours-sb3`` runs before the fix of its V(s_{t+1}) (trpo.seen_next_features, docs/BENCHMARKS.md "Learning
 # curves: what differs outside the update") carry no "revision"; they are moved aside and rerun.
 OURS_SB3_REVISION = 2
@@ -131,6 +134,11 @@ def _sb3_act_fn(model, env):
 def _our_config(setting: Setting, arm: str, seed: int):
     from smoothpolicy.algorithms.trpo import sb3_matching, trpo_preset
 
+    if arm == "ours-zoo":  # the preset's own batch (2 copies × 1024 steps; a smoke test's 1000 keeps 2 copies)
+        cfg = trpo_preset("zoo", setting.env_id, seed=seed)
+        batch = min(cfg.batch_size, setting.batch_size)
+        return replace(cfg, iterations=-(-setting.steps // batch), batch_size=batch, eval_every=10**6,
+                       eval_episodes=1)  # fmt: skip
     iterations = -(-setting.steps // setting.batch_size)
     cfg = trpo_preset("quick", setting.env_id, seed=seed)
     cfg = replace(

@@ -38,7 +38,7 @@ def test_the_oracle_covers_every_preset_environment_and_algorithm():
     for preset in PRESETS:
         for env in ENVS:
             assert {f"trpo/{preset}/{env}", f"gail/{preset}/{env}", f"spacil/{preset}/{env}"} <= set(ORACLE)
-    assert PRESETS == trpo.TRPO_PRESETS.names == gail.PRESETS
+    assert PRESETS == gail.PRESETS and trpo.TRPO_PRESETS.names == (*PRESETS, "zoo")  # zoo: the expert's only
 
 
 def test_the_leaves_record_types():

@@ -50,7 +50,6 @@ from smoothpolicy.algorithms.trpo import (
     selection_resets,
     snapshot,
     train_with_hooks,
-    trpo_preset,
 )
 from smoothpolicy.config import check
 from smoothpolicy.policies import MLP, ControlPolicy, GaussianMLP, load_policy_file
@@ -190,8 +189,8 @@ def gail_preset(
     """The ``quick`` or ``paper`` SPaCIL config (:data:`QUICK`, :data:`PAPER`; the row of ``env_id``'s family)
     for ``env_id`` with generator seed ``seed``, ``demos`` and ``overrides`` (top-level fields); ``smooth=False``
     gives GAIL (λ1 = λ2 = 0), everything else shared. A new frozen instance, validated."""
-    if name not in PRESETS:
-        trpo_preset(name, env_id)  # the one error sentence of an unknown preset
+    if name not in PRESETS:  # TRPO's zoo preset is the expert's only: GAIL/SPaCIL have quick and paper
+        raise UsageError(f"--preset must be one of {', '.join(PRESETS)}, got {name!r}.")
     row = _BY_NAME[name][env_family(env_id)]
     trpo = replace(row.trpo, env_id=env_id, seed=seed)
     lambdas = {} if smooth else {"lambda1": 0.0, "lambda2": 0.0}

@@ -71,6 +71,10 @@ class TRPOConfig:
         activation: hidden activation of all networks (paper: tanh).
         log_std_init: initial log standard deviation of the Gaussian policy.
         normalize_obs: keep a running observation normalizer in front of policy and value networks.
+        normalize_reward: divide the reward the update learns from (the hooks' reward: the environment's
+            for plain TRPO, the discriminator's for GAIL/SPaCIL) by the running standard deviation of each
+            copy's discounted return, clipped to ±10 (:class:`RewardScaler`, sb3's ``VecNormalize``
+            reward rule; rl-baselines3-zoo's ``normalize: true``). Reported returns stay raw.
         normalizer_update: when the normalizer takes in a batch's observations: ``"after_sampling"``
             folds the whole batch in after sampling and updates policy and value on the batch normalized
             with the new statistics (so the policy of the step is not quite the one that sampled);
@@ -117,6 +121,7 @@ class TRPOConfig:
     activation: str = "tanh"
     log_std_init: float = 0.0
     normalize_obs: bool = True
+    normalize_reward: bool = False
     normalizer_update: Literal["after_sampling", "while_sampling"] = "after_sampling"
     init: Literal["paper", "uniform", "orthogonal"] = "paper"
     kl_over_actions: Literal["sum", "mean"] = "sum"
@@ -193,12 +198,14 @@ TRPO_PRESETS = Presets(
     "TRPO",
     quick=lambda env_id="Hopper-v5", **overrides: _row(TRPO_QUICK, env_id, overrides),
     paper=lambda env_id="Hopper-v5", **overrides: _row(TRPO_PAPER, env_id, overrides),
+    zoo=lambda env_id="Hopper-v5", **overrides: _row(TRPO_ZOO, env_id, overrides),  # below SB3_MATCHING
 )
 
 
 def trpo_preset(name: str, env_id: str = "Hopper-v5", **overrides: Any) -> TRPOConfig:
     """The named TRPO preset (:data:`TRPO_PRESETS`: ``quick`` = :data:`TRPO_QUICK`, ``paper`` =
-    :data:`TRPO_PAPER`, the row of ``env_id``'s family) for ``env_id`` with ``overrides``."""
+    :data:`TRPO_PAPER`, ``zoo`` = :data:`TRPO_ZOO`, the row of ``env_id``'s family) for ``env_id`` with
+    ``overrides``."""
     return TRPO_PRESETS(name, env_id=env_id, **overrides)
 
 
@@ -210,7 +217,9 @@ def trpo_preset(name: str, env_id: str = "Hopper-v5", **overrides: Any) -> TRPOC
 def sb3_reference(cfg: TRPOConfig, seed: int | None = None) -> tuple[Any, Any]:
     """sb3-contrib's TRPO with the hyperparameters of ``cfg`` (the reference our TRPO is compared with):
     same batch over the same number of environment copies, GAE, CG, line search, critic updates, KL bound,
-    tanh networks and initial log-std, observation normalization (``VecNormalize``, rewards untouched).
+    tanh networks and initial log-std, observation normalization (``VecNormalize``; rewards scaled with
+    ``cfg.gamma`` only where ``cfg.normalize_reward``), SB3's orthogonal init where ``cfg.init`` is
+    ``"orthogonal"`` (else ``ortho_init=False``, PyTorch's default).
 
     Returns:
         ``(model, vec_env)``; train with ``model.learn(total_timesteps=...)``.
@@ -220,7 +229,11 @@ def sb3_reference(cfg: TRPOConfig, seed: int | None = None) -> tuple[Any, Any]:
     from stable_baselines3.common.vec_env import VecNormalize
 
     seed = cfg.seed if seed is None else seed
-    env = VecNormalize(make_vec_env(cfg.env_id, n_envs=cfg.num_envs, seed=seed), norm_reward=False)
+    env = VecNormalize(
+        make_vec_env(cfg.env_id, n_envs=cfg.num_envs, seed=seed),
+        norm_reward=cfg.normalize_reward,
+        gamma=cfg.gamma,
+    )
     model = TRPO(
         "MlpPolicy",
         env,
@@ -239,7 +252,7 @@ def sb3_reference(cfg: TRPOConfig, seed: int | None = None) -> tuple[Any, Any]:
             net_arch=dict(pi=list(cfg.policy_hidden), vf=list(cfg.value_hidden)),
             activation_fn=torch.nn.Tanh,
             log_std_init=cfg.log_std_init,
-            ortho_init=False,
+            ortho_init=cfg.init == "orthogonal",
         ),
         seed=seed,
         device="cpu",
@@ -262,6 +275,36 @@ def sb3_matching(cfg: TRPOConfig) -> TRPOConfig:
     """``cfg`` with :data:`SB3_MATCHING`: the same update as :func:`sb3_reference` (up to the random streams
     and the conjugate gradient's 1e-4 · N(0, I) start)."""
     return replace(cfg, **SB3_MATCHING)
+
+
+# zoo: rl-baselines3-zoo's tuned TRPO row for the MuJoCo tasks (hyperparams/trpo.yml, "Hopper-v4",
+# "Walker2d-v4", "Ant-v4"; "HalfCheetah-v4" with target_kl 0.04) on our loop with sb3-contrib's update
+# (SB3_MATCHING, SB3's orthogonal init) and sb3's reward scaling: 2 copies × 1024 steps, γ 0.99, λ 0.95,
+# CG 25 / damping 0.1, critic 20 epochs × 128 at 1e-3, SB3's default 64-64 tanh networks, observation and
+# reward normalization, 1M steps (489 iterations). The zoo has no MuJoCo Reacher row: Reacher and every
+# other family take the MuJoCo row.
+_ZOO_MUJOCO = dict(
+    iterations=489,
+    batch_size=2048,
+    num_envs=2,
+    gamma=0.99,
+    gae_lambda=0.95,
+    cg_iters=25,
+    damping=0.1,
+    value_epochs=20,
+    value_minibatch=128,
+    value_lr=1e-3,
+    policy_hidden=(64, 64),
+    value_hidden=(64, 64),
+    normalize_reward=True,
+    eval_every=12,
+    **{**SB3_MATCHING, "init": "orthogonal"},
+)
+TRPO_ZOO: MappingProxyType[str, TRPOConfig] = MappingProxyType({
+    **{f: TRPOConfig(env_id=f"{f}-v5", **_ZOO_MUJOCO) for f in ("Reacher", "Hopper", "Walker2d", "Ant")},
+    "HalfCheetah": TRPOConfig(env_id="HalfCheetah-v5", **{**_ZOO_MUJOCO, "max_kl": 0.04}),
+    OTHER_ENVS: TRPOConfig(**_ZOO_MUJOCO),
+})  # fmt: skip
 
 
 def paper_init_(mlp: MLP, generator: torch.Generator) -> MLP:
@@ -688,6 +731,55 @@ def mean_action(policy: ControlPolicy) -> Callable[[torch.Tensor], torch.Tensor]
 # --------------------------------------------------------------------------------------------------
 
 
+class RewardScaler:
+    """sb3's ``VecNormalize`` reward rule on a batch of ``num_envs`` copies stored copy by copy.
+
+    At each step ``t``, for all copies at once: ``G ← γ G + r_t`` (each copy's discounted return), the
+    running mean and variance of ``G`` take in the ``num_envs`` values (parallel update, population
+    variance, float64, starting from count 1e-4, mean 0, variance 1 as sb3's ``RunningMeanStd``), and the
+    scaled reward is ``clip(r_t / sqrt(var + eps), -clip, clip)``; then ``G`` is zeroed where the episode
+    ended. The returns carry across batches (episodes continue across batches); :meth:`state_dict` holds
+    the statistics only, since a resumed run restarts its episodes (so its returns restart at 0).
+
+    Args:
+        num_envs: environment copies.
+        gamma: discount of the running return (the algorithm's γ, as rl-baselines3-zoo passes it).
+        clip: bound on the scaled reward.
+        eps: added to the variance before the square root.
+    """
+
+    def __init__(self, num_envs: int, gamma: float, clip: float = 10.0, eps: float = 1e-8):
+        self.num_envs, self.gamma, self.clip, self.eps = int(num_envs), float(gamma), float(clip), float(eps)
+        self.returns = np.zeros(self.num_envs)
+        self.mean, self.var, self.count = 0.0, 1.0, 1e-4
+
+    def _fold(self, values: np.ndarray) -> None:
+        n, b_mean, b_var = len(values), float(values.mean()), float(values.var())
+        total = self.count + n
+        delta = b_mean - self.mean
+        m2 = self.var * self.count + b_var * n + delta * delta * self.count * n / total
+        self.mean, self.var, self.count = self.mean + delta * n / total, m2 / total, total
+
+    def scale(self, reward: np.ndarray, done: np.ndarray) -> np.ndarray:
+        """``reward, done: (num_envs * T,)`` copy by copy (:class:`~smoothpolicy.sim.gym_utils.Batch`) ->
+        the scaled rewards ``(num_envs * T,)``, float64, in the same order."""
+        r = np.asarray(reward, dtype=np.float64).reshape(self.num_envs, -1)
+        d = np.asarray(done, dtype=bool).reshape(self.num_envs, -1)
+        out = np.empty_like(r)
+        for t in range(r.shape[1]):
+            self.returns = self.returns * self.gamma + r[:, t]
+            self._fold(self.returns)
+            out[:, t] = np.clip(r[:, t] / math.sqrt(self.var + self.eps), -self.clip, self.clip)
+            self.returns[d[:, t]] = 0.0
+        return out.reshape(-1)
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        return {"reward_scaler": torch.tensor([self.mean, self.var, self.count], dtype=torch.float64)}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.mean, self.var, self.count = (float(v) for v in state["reward_scaler"].tolist())
+
+
 class TRPOHooks:
     """What an algorithm built on TRPO's loop changes in it; this base class is plain TRPO.
 
@@ -889,6 +981,9 @@ def train_with_hooks(
     )
     seen_stats: list[tuple[torch.Tensor, torch.Tensor]] = []
     act_fn = sample_actions(policy, gen, seen, seen_stats)
+    scaler = RewardScaler(cfg.num_envs, cfg.gamma) if cfg.normalize_reward else None
+    if scaler is not None and resume and run.has_checkpoint():
+        scaler.load_state_dict(state)
     bar = progress_bar(
         range(start, cfg.iterations), desc=f"{run.algorithm} {cfg.env_id}", disable=not progress, leave=True
     )
@@ -905,6 +1000,8 @@ def train_with_hooks(
             obs = torch.as_tensor(batch.obs, dtype=torch.float32)
             with torch.no_grad():
                 reward = hooks.reward(batch, obs)
+                if scaler is not None:
+                    reward = scaler.scale(reward, batch.done)
                 feats = policy.features(obs) if seen is None else seen_features(seen, batch.obs)
                 next_feats = (
                     policy.features(torch.as_tensor(batch.next_obs, dtype=torch.float32))
@@ -980,6 +1077,7 @@ def train_with_hooks(
                     "value": snapshot(value),
                     "value_opt": value_opt.state_dict(),
                     "generator": gen.get_state(),
+                    **(scaler.state_dict() if scaler is not None else {}),
                     **hooks.state_dict(),
                 }
             )

@@ -58,7 +58,9 @@ def add_expert(sub: argparse._SubParsersAction) -> None:
     # not generated from TRPOConfig: a unit for its `iterations`, not a field (experts.expert_config says why)
     p.add_argument("--steps", type=int, default=None, help="environment steps, rounded up to whole iterations of "
                    "--batch-size (default: the preset's iterations; give --steps or --iterations, not both)")  # fmt: skip
-    add_run_options(p, TRPOConfig, ("env_id",), TRPO_PRESETS.names)
+    add_run_options(p, TRPOConfig, ("env_id",), TRPO_PRESETS.names, preset_help="quick (a 2-core laptop; the "
+                    "paper's update), paper (SPaCIL's budget) or zoo (rl-baselines3-zoo's tuned MuJoCo TRPO row "
+                    "with sb3-contrib's update and reward scaling, 1M steps; docs/SPACIL.md)")  # fmt: skip
     p.set_defaults(func=_cmd_expert, config=expert_config)
 
 

@@ -119,6 +119,8 @@ class Batch:
         terminated: ``(n,)`` the episode ended in a terminal state (no bootstrapping).
         end: ``(n,)`` the trajectory segment ends here (terminated, truncated, or end of the batch);
             GAE does not look past an ``end``.
+        done: ``(n,)`` the episode ended here (terminated or truncated; not the batch's cut): what a
+            running discounted return resets on (:class:`~smoothpolicy.algorithms.trpo.RewardScaler`).
         episode_returns: environment returns of the episodes completed in this batch.
         episode_lengths: lengths of the episodes completed in this batch.
     """
@@ -130,6 +132,7 @@ class Batch:
     reward: np.ndarray
     terminated: np.ndarray
     end: np.ndarray
+    done: np.ndarray
     episode_returns: np.ndarray
     episode_lengths: np.ndarray
 
@@ -204,6 +207,7 @@ class VecSampler:
                     self._ret[i], self._len[i] = 0.0, 0
                     nxt, _ = env.reset()
                 self.obs[i] = nxt
+        done = end.copy()
         end[-1] = True
 
         def flat(a: np.ndarray) -> np.ndarray:  # (T, E, ...) -> (E*T, ...), environment by environment
@@ -218,6 +222,7 @@ class VecSampler:
             reward=flat(rew),
             terminated=flat(term),
             end=flat(end),
+            done=flat(done),
             episode_returns=np.asarray(ep_returns, dtype=np.float64),
             episode_lengths=np.asarray(ep_lengths, dtype=np.int64),
         )
