@@ -372,3 +372,33 @@ def test_relabel_visited_is_the_feedback_law_knot_by_knot_against_a_loop():
     # on the reference itself the label is the reference control
     _, Us, _ = relabel_visited(X[:, :T], np.arange(N), X, U, K, goals, np.ones(N, bool), lb * 9, ub * 9)
     np.testing.assert_allclose(Us, U.reshape(-1, nu))
+
+
+def test_caps_temporal_trains_on_a_goal_conditioned_task(tmp_path):
+    """kuka3-reach's policy sees [x, goal] per row; the augmented points have no successor (NaN rows), and
+    the temporal term keeps the goals aligned (the zoo's first kuka3 caps-temporal run crashed on a
+    673-vs-1024 row mismatch)."""
+    cfg = preset("kuka3-reach", "quick", **{**TINY, "num_trajectories": 3, "holdout": 0, "epochs": 1,
+                                              "admm_iterations": 1, "eval_episodes": 0, "on_policy": 0,
+                                              "augment": 1, "reg": "caps-temporal", "algorithm": "bc"})  # fmt: skip
+    (record,) = train(cfg, tmp_path / "k", progress=False).records
+    assert np.isfinite(record["q_bc"]) and record["reg"] > 0
+
+
+def test_visited_roll_outs_beyond_the_bound_are_no_training_data(monkeypatch):
+    """A roll-out whose state leaves |x| ≤ VISIT_STATE_BOUND is returned as NaN (so the loop drops it, as
+    it drops a diverged one); the task errors, and so the median, are the roll-outs' own."""
+    from smoothpolicy.algorithms import veronica
+
+    task = make_task("cartpole-swingup")
+    T, nx = task.T, task.nx
+    X = np.zeros((3, T + 1, nx))
+    X[1, 5, 2] = 2 * veronica.VISIT_STATE_BOUND  # finite, but far out
+    X[2, 7, 0] = np.nan  # diverged
+    monkeypatch.setattr(
+        veronica, "rollout_controller", lambda *a, **k: {"X": X, "task_error": np.array([1.0, 2.0, np.nan])}
+    )
+    policy = make_policy("mlp", task.obs_dim, task.nu, hidden=(4,))
+    V, err = veronica.visit_states([task], np.zeros(3, int), np.zeros((3, nx)), np.zeros((3, 1)), policy)
+    assert np.isfinite(V[0]).all() and np.isnan(V[1]).all() and np.isnan(V[2]).all()
+    assert err == 1.5

@@ -79,6 +79,28 @@ def test_temporal_on_linear_map():
         reg(fn, x)
 
 
+def test_temporal_keeps_per_row_context_aligned():
+    """A policy with a goal per row (VERONICA's ``x ↦ π([x, g_i])``) is called on whole batches, so rows
+    without a successor do not shift the goals: the penalty equals the per-row reference
+    mean over rows with a successor of ||W [x'_i, g_i] − W [x_i, g_i]||² (the kuka3 zoo run that found
+    this crashed on the row-count mismatch)."""
+    W, _ = _linear(4, k=3, d=7)
+    x = torch.randn(10, 5, dtype=torch.float64)
+    goals = torch.randn(10, 2, dtype=torch.float64)
+    xn = x + 0.1 * torch.randn(10, 5, dtype=torch.float64)
+    xn[[1, 4, 5]] = float("nan")
+
+    def fn(z):
+        if z.shape[0] != goals.shape[0]:
+            raise AssertionError("the policy must see one row per goal")
+        return torch.cat([z, goals], dim=1) @ W.T
+
+    has = [i for i in range(10) if i not in (1, 4, 5)]
+    expect = sum(float((W[:, :5] @ (xn[i] - x[i])).pow(2).sum()) for i in has) / len(has)
+    reg = SmoothnessRegularizer("caps-temporal")
+    assert float(reg(fn, x, x_next=xn)) == pytest.approx(expect, rel=1e-12)
+
+
 def test_caps_spatial_expectation_is_sigma2_frobenius():
     W, fn = _linear(3)
     reg = SmoothnessRegularizer("caps-spatial", spatial_std=0.2)

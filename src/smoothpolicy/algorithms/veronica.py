@@ -538,12 +538,19 @@ def relabel_visited(
     return V.reshape(-1, V.shape[-1]), U.reshape(-1, U.shape[-1]), np.repeat(goals[rows], T, axis=0)
 
 
+# A visited roll-out with a state coordinate beyond this (rad, rad/s, m, m/s) is no training data: its
+# feedback-law labels linearize far outside any TO solution (those stay below 5 on our tasks; a kuka3
+# roll-out of a policy crushed by a too-strong LCP weight reached 2e117, which overflows the float32 fit).
+VISIT_STATE_BOUND = 1e3
+
+
 def visit_states(
     modes: list[Task], mode_of: np.ndarray, x0s: np.ndarray, goals: np.ndarray, policy: ControlPolicy
 ) -> tuple[np.ndarray, float]:
     """Closed-loop roll-outs of ``policy`` on the TO model from ``x0s (n, nx)`` with policy goals
     ``goals (n, goal_dim)`` (the grasp flag, if any, chooses the mode): visited states ``(n, T, nx)``
-    (NaN where a roll-out diverged) and their median final task error."""
+    (all NaN for a roll-out that diverged or left ``|x| ≤`` :data:`VISIT_STATE_BOUND`) and the median
+    final task error of the roll-outs that did not diverge (the bound does not change the task errors)."""
     policy = copy.deepcopy(policy).cpu().eval()
 
     def controller(obs: np.ndarray) -> np.ndarray:
@@ -558,6 +565,8 @@ def visit_states(
         if rows.size:
             r = rollout_controller(mode, x0s[rows], goals[rows, :nq], controller)
             V[rows], err[rows] = r["X"][:, : mode.T], r["task_error"]
+    with np.errstate(invalid="ignore"):
+        V[~(np.abs(V) <= VISIT_STATE_BOUND).all(axis=(1, 2))] = np.nan
     finite = err[np.isfinite(err)]
     return V, float(np.median(finite)) if finite.size else float("nan")
 

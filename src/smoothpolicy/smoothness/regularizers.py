@@ -156,7 +156,8 @@ class SmoothnessRegularizer:
 
         ``x_next: (batch, dim)`` (``caps-temporal`` only, required there): row ``i`` is the successor of
         ``x_i``; a row of NaN marks a point without one (it is left out of the mean; the penalty is 0 when
-        no row has a successor).
+        no row has a successor). ``policy`` is always called on ``(batch, dim)`` rows in ``x``'s order, so it
+        may carry per-row context such as a goal.
         """
         check.batch("x", x)
         if self.kind == "lcp":
@@ -207,8 +208,14 @@ class SmoothnessRegularizer:
         if not bool(has.any()):
             first = y0[0] if isinstance(y0, tuple) else y0
             return first.new_zeros(())
-        if isinstance(y0, tuple):
-            y_here = tuple(t[has] if t.dim() > 0 and t.shape[0] == x.shape[0] else t for t in y0)
-        else:
-            y_here = y0[has]
-        return self.divergence(y_here, policy(x_next[has])).mean()
+        # the policy sees a batch of x's rows (a row without a successor stands in with x itself), so a
+        # policy that carries per-row context (a goal per row: VERONICA's state_policy) stays aligned
+        y_next = policy(torch.where(has[:, None], x_next, x))
+        rows = x.shape[0]
+
+        def pick(out: Output) -> Output:
+            if isinstance(out, tuple):
+                return tuple(t[has] if t.dim() > 0 and t.shape[0] == rows else t for t in out)
+            return out[has]
+
+        return self.divergence(pick(y0), pick(y_next)).mean()
