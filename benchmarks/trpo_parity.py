@@ -134,7 +134,8 @@ def _sb3_act_fn(model, env):
 def _our_config(setting: Setting, arm: str, seed: int):
     from smoothpolicy.algorithms.trpo import sb3_matching, trpo_preset
 
-    if arm == "ours-zoo":  # the preset's own batch (2 copies × 1024 steps; a smoke test's 1000 keeps 2 copies)
+    # ours-zoo: the preset's own batch (2 copies × 1024 steps; a smoke test's 1000 keeps 2 copies)
+    if arm == "ours-zoo":
         cfg = trpo_preset("zoo", setting.env_id, seed=seed)
         batch = min(cfg.batch_size, setting.batch_size)
         return replace(cfg, iterations=-(-setting.steps // batch), batch_size=batch, eval_every=10**6,
