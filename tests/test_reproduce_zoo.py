@@ -146,3 +146,14 @@ def test_zoo_paired_against_none_by_seed(tmp_path):
     line = next(ln for ln in text.splitlines() if ln.startswith("| LCP | 3 | ") and "better" in ln)
     assert "| smoother |" in line and "| rougher |" in line and f"{sci(10.0)} [" in line
     assert not any(ln.startswith("| AR (SR²L) | 1 | ") and "n.s." in ln for ln in text.splitlines())
+
+
+def test_zoo_log_axis_only_for_positive_measures_spread_widely():
+    from smoothpolicy.reproduce.summary import zoo_log_axis
+
+    assert zoo_log_axis([0.022, 0.026, 0.17, 0.66])  # kuka3: 30x between the best and the failing method
+    assert not zoo_log_axis([0.022, 0.026, 0.039])  # within 2x: linear reads better
+    assert not zoo_log_axis([-972.0, -136.0])  # returns are negative: no log axis
+    assert not zoo_log_axis([0.0, 0.5])  # a zero has no logarithm
+    assert not zoo_log_axis([])
+    assert zoo_log_axis([1.0, 20.0]) and not zoo_log_axis([1.0, 19.9])  # the threshold is inclusive

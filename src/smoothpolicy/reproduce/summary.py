@@ -1055,6 +1055,13 @@ def _zoo_paired_lines(rows: list[dict[str, Any]], lower_better: bool) -> list[st
     return lines
 
 
+def zoo_log_axis(values: list[float], spread: float = 20.0) -> bool:
+    """Whether the zoo plot's task-measure axis is logarithmic: every value positive and the largest at least
+    ``spread`` times the smallest (kuka3's failing methods sit at ~0.5 m beside the others' ~2 cm, which a
+    linear axis squeezes into one line; returns, which are negative, stay linear)."""
+    return bool(values) and min(values) > 0 and max(values) >= spread * min(values)
+
+
 def _zoo_plot(t: ZooTable, rows: list[dict[str, Any]], out: Path, measure: str) -> Path | None:
     from smoothpolicy.reporting.report import _plt
 
@@ -1071,6 +1078,9 @@ def _zoo_plot(t: ZooTable, rows: list[dict[str, Any]], out: Path, measure: str) 
         if xs:
             ax.scatter(xs, ys, label=r["label"], marker="osD^v<>ph*"[i % 10], s=36)
     ax.set_xlabel("FFT smoothness (CAPS; lower is smoother)")
+    if zoo_log_axis([q["measure"] for _, q in points]):
+        ax.set_yscale("log")
+        measure += " (log scale)"
     ax.set_ylabel(measure)
     ax.set_title(t.title, fontsize=10)
     ax.legend(fontsize=8, ncol=2)
