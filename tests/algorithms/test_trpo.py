@@ -327,7 +327,8 @@ def test_expert_model_selection_never_reaches_an_evaluation_split(tmp_path, monk
     seen.clear()
     for budget in (["--iterations", "1001"], ["--steps", str(1001 * 5000)]):  # quick: batch 5000, 10 episodes
         out = tmp_path / f"long{budget[0]}"
-        argv = ["expert", "--env", "InvertedPendulum-v5", "--out", str(out), *budget, "--no-progress"]
+        argv = ["expert", "--env", "InvertedPendulum-v5", "--preset", "quick", "--out", str(out), *budget]
+        argv.append("--no-progress")
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "iterations 1001 with eval_episodes 10 would choose policy.pt" in err

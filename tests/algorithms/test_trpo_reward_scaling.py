@@ -159,3 +159,27 @@ def test_zoo_is_the_experts_preset_only():
 
     with pytest.raises(UsageError, match=r"^--preset must be one of quick, paper, got 'zoo'\.$"):
         gail_preset("zoo", "Hopper-v5", smooth=True)
+
+
+def test_zoo_is_the_experts_default_everywhere_an_expert_is_built(tmp_path):
+    """``smoothpolicy expert`` without ``--preset``, ``experts.expert_config`` without ``preset`` and the
+    reproduction call ``Expert`` without ``preset`` all build the ``zoo`` row (trpo.EXPERT_PRESET), while
+    GAIL's and SPaCIL's generator keeps ``quick``'s (zoo is refused there: it normalizes the reward GAIL
+    replaces)."""
+    from smoothpolicy.algorithms import trpo
+    from smoothpolicy.algorithms.experts import expert_config
+    from smoothpolicy.algorithms.gail import gail_preset
+    from smoothpolicy.cli import build_parser
+    from smoothpolicy.reproduce.calls import Expert
+
+    assert trpo.EXPERT_PRESET == "zoo"
+    zoo = trpo.trpo_preset("zoo", "Walker2d-v5")
+    assert expert_config("Walker2d-v5") == zoo
+    assert Expert(env="Walker2d-v5", out=str(tmp_path / "e")).config() == zoo
+    args = build_parser().parse_args(["expert", "--env", "Walker2d-v5", "--out", str(tmp_path / "e")])
+    assert args.preset == "zoo" and args.config(args) == zoo
+    # the named presets stay reachable, and the generator's default is quick's update (joint KL, no scaling)
+    quick = expert_config("Walker2d-v5", preset="quick")
+    assert quick == trpo.trpo_preset("quick", "Walker2d-v5") and quick != zoo
+    generator = gail_preset("quick", "Walker2d-v5", smooth=False).trpo
+    assert not generator.normalize_reward and generator.kl_over_actions == quick.kl_over_actions

@@ -30,11 +30,12 @@ def default_demo_episodes(env_id: str) -> int:
 def expert_config(
     env_id: str,
     *,
-    preset: str = "quick",
+    preset: str | None = None,
     steps: int | None = None,
     overrides: Mapping[str, Any] | None = None,
 ):
-    """The TRPO config of an expert on ``env_id``: the preset, ``overrides`` (field -> value, ``a.b`` nested),
+    """The TRPO config of an expert on ``env_id``: the preset (``None``: :data:`~smoothpolicy.algorithms.trpo.
+    EXPERT_PRESET`, ``zoo``), ``overrides`` (field -> value, ``a.b`` nested),
     then ``steps`` environment steps rounded up to whole iterations (default: the preset's iterations).
     Train it with :func:`smoothpolicy.algorithms.trpo.train`.
 
@@ -48,7 +49,7 @@ def expert_config(
     Raises:
         UsageError: ``steps`` < 1, or ``steps`` with an ``iterations`` override (one sentence).
     """
-    from smoothpolicy.algorithms.trpo import trpo_preset
+    from smoothpolicy.algorithms.trpo import EXPERT_PRESET, trpo_preset
     from smoothpolicy.config import apply_overrides
     from smoothpolicy.sim.gym_utils import check_env_id
 
@@ -59,7 +60,7 @@ def expert_config(
             f"--steps {steps} and --iterations {overrides['iterations']} both set the expert's budget; give "
             "one (--steps is rounded up to whole iterations of --batch-size steps)."
         )
-    cfg = apply_overrides(trpo_preset(preset, env_id), overrides)
+    cfg = apply_overrides(trpo_preset(EXPERT_PRESET if preset is None else preset, env_id), overrides)
     if steps is not None:
         if int(steps) < 1:
             raise UsageError(f"--steps must be a positive integer, got {steps!r}.")

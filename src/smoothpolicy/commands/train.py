@@ -30,13 +30,15 @@ def add_run_options(
     nested: Sequence[str] = (),
     *,
     preset_help: str = "quick (a 2-core laptop) or paper",
+    preset_default: str = "quick",
     resume_help: str = "continue the run in --out from its checkpoint",
 ) -> None:
     from smoothpolicy.config import add_options
 
     p.add_argument("--out", required=True, help="run folder to write (or to continue with --resume)")
     if presets:
-        p.add_argument("--preset", default="quick", choices=list(presets), help=preset_help)
+        p.add_argument("--preset", default=preset_default, choices=list(presets),
+                       help=f"{preset_help} (default: {preset_default})")  # fmt: skip
         p.add_argument("--resume", action="store_true", help=resume_help)
     add_no_progress(p)
     add_options(p, cls, skip=skip, nested=nested)
@@ -49,7 +51,7 @@ def _overrides(args: argparse.Namespace) -> dict[str, str]:
 
 
 def add_expert(sub: argparse._SubParsersAction) -> None:
-    from smoothpolicy.algorithms.trpo import TRPO_PRESETS, TRPOConfig
+    from smoothpolicy.algorithms.trpo import EXPERT_PRESET, TRPO_PRESETS, TRPOConfig
 
     p = add_parser(sub, "expert", "train a TRPO expert on a Gymnasium MuJoCo task",
                 "Train an expert with TRPO (as SPaCIL did) and save it as a run folder (config.json, "
@@ -58,9 +60,10 @@ def add_expert(sub: argparse._SubParsersAction) -> None:
     # not generated from TRPOConfig: a unit for its `iterations`, not a field (experts.expert_config says why)
     p.add_argument("--steps", type=int, default=None, help="environment steps, rounded up to whole iterations of "
                    "--batch-size (default: the preset's iterations; give --steps or --iterations, not both)")  # fmt: skip
-    add_run_options(p, TRPOConfig, ("env_id",), TRPO_PRESETS.names, preset_help="quick (a 2-core laptop; the "
-                    "paper's update), paper (SPaCIL's budget) or zoo (rl-baselines3-zoo's tuned MuJoCo TRPO row "
-                    "with sb3-contrib's update and reward scaling, 1M steps; docs/SPACIL.md)")  # fmt: skip
+    add_run_options(p, TRPOConfig, ("env_id",), TRPO_PRESETS.names, preset_default=EXPERT_PRESET,
+                    preset_help="zoo (rl-baselines3-zoo's tuned MuJoCo TRPO row with sb3-contrib's update and "
+                    "reward scaling, 1M steps; docs/SPACIL.md), quick (the paper's update at a 2-core "
+                    "laptop's budget: the experts of the committed SPaCIL results) or paper (SPaCIL's budget)")  # fmt: skip
     p.set_defaults(func=_cmd_expert, config=expert_config)
 
 
@@ -69,7 +72,7 @@ def expert_config(args: argparse.Namespace):
 
 
 def expert_config_of(
-    env: str, preset: str = "quick", steps: int | None = None, overrides: Mapping[str, str] | None = None
+    env: str, preset: str | None = None, steps: int | None = None, overrides: Mapping[str, str] | None = None
 ):
     from smoothpolicy.algorithms.experts import expert_config
 

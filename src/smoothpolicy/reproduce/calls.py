@@ -230,14 +230,14 @@ class Expert(Training):
 
     Attributes:
         env: Gymnasium id.
-        preset: ``quick`` or ``paper``.
+        preset: ``zoo`` (the command's default), ``quick`` or ``paper``; the registry names one always.
         steps: environment steps (``None``: the preset's iterations).
         fields: further ``TRPOConfig`` fields.
         resume: continue from the folder's checkpoint.
     """
 
     env: str
-    preset: str = "quick"
+    preset: str = "zoo"  # smoothpolicy.algorithms.trpo.EXPERT_PRESET (not imported: torch)
     steps: int | None = None
     fields: Fields = ()
     resume: bool = False
