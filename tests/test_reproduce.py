@@ -62,6 +62,21 @@ def test_expected_runs():
     assert {s.argv[s.argv.index("--env") + 1] for s in paper.steps if "--env" in s.argv} == {
         f"{e}-v5" for e in ("Reacher", "Hopper", "Walker2d", "HalfCheetah", "Ant")
     }
+    # spacil-ant (issue 17 item 3): spacil-table1's quick chain for Ant only, in its own folder, every step
+    # at the quick preset (the expert's named: its command's default is zoo), Table 3's 15 episodes
+    ant = plan("spacil-ant", "quick", seeds=(5,))
+    assert {s.argv[s.argv.index("--env") + 1] for s in ant.steps if "--env" in s.argv} == {"Ant-v5"}
+    assert [s.argv[:2] for s in ant.steps if s.kind == "train"] == [
+        ("expert", "--env"), ("demos", str(ant.steps[0].path)), ("train", "gail"), ("train", "spacil")
+    ]  # fmt: skip
+    assert all(s.argv[s.argv.index("--preset") + 1] == "quick" for s in ant.steps if "--preset" in s.argv)
+    assert all(s.home == "spacil-ant" for s in ant.steps if s.kind != "report")
+    assert ant.steps[-1].argv[:2] == ("perturb-check", str(ant.steps[0].path)) and ant.seeds == (5,)
+    # the paper budget of Ant is spacil-table1 --preset paper's; the refusal names what is accepted
+    with pytest.raises(
+        UsageError, match=r"^--preset 'paper' is not a preset of spacil-ant; accepted: quick\.$"
+    ):
+        plan("spacil-ant", "paper")
     eps = plan("veronica-eps", "quick")
     assert [s.argv[s.argv.index("--eps") + 1] for s in eps.steps if "--eps" in s.argv] == [
         "0.01",
@@ -82,7 +97,7 @@ def test_shared_runs_have_one_command():
     """A run folder that several experiments name is trained by exactly one command."""
     for preset in ("quick", "paper"):
         seen: dict[Path, tuple[str, ...]] = {}
-        for name in EXPERIMENTS:
+        for name in (n for n, e in EXPERIMENTS.items() if preset in e.preset_names):
             for step in plan(name, preset).steps:
                 if step.kind == "train":
                     assert seen.setdefault(step.path, step.identity) == step.identity, step.path

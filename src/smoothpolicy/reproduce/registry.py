@@ -519,10 +519,40 @@ def _imitation_runs(env: str, preset: str, home: str) -> tuple[Run, Run, Run, Ru
 
 
 def _spacil_table1(preset: str) -> ExperimentSpec:
-    envs = SPACIL_QUICK_ENVS if preset == "quick" else SPACIL_ENVS
+    return _imitation_table(
+        preset,
+        SPACIL_QUICK_ENVS if preset == "quick" else SPACIL_ENVS,
+        (
+            "The quick preset covers Reacher and Hopper only (Walker2d, HalfCheetah, Ant need far more "
+            "samples than a 2-core machine gives in an hour); TRPO quick settings: batch 5000, experts 200 "
+            "iterations (Reacher 100), GAIL/SPaCIL 100 iterations (Reacher 60)."
+            if preset == "quick"
+            else "The paper preset: batch 50000 (Reacher 5000), 500 iterations (Reacher 200), 5 seeds."
+        ),
+    )
+
+
+def _spacil_ant(preset: str) -> ExperimentSpec:
+    return _imitation_table(
+        preset,
+        ("Ant",),
+        "Ant-v5 at the quick budget (issue 17 item 3: one quick run of each): the TRPO quick expert (200 "
+        "iterations × 5000 steps), Table 3's 15 demonstration episodes, GAIL and SPaCIL 100 iterations × 5000 "
+        "steps with Table 3's Ant weights (λ1 = λ2 = 0.001; not tuned). A budget far below the paper's 25M "
+        "steps per run. The quick spacil-table1 page leaves Ant out; `spacil-table1 --preset paper` trains Ant at "
+        "the paper's budget.",
+        home="spacil-ant",
+    )
+
+
+def _imitation_table(
+    preset: str, envs: tuple[str, ...], budget_note: str, home: str = "spacil-table1"
+) -> ExperimentSpec:
+    """spacil-table1's page for ``envs`` (runs in ``home``'s folder): per env expert → demos → GAIL and SPaCIL,
+    and the expert's return/J check."""
     runs, rows, evals = [], [], []
     for env in envs:
-        expert, demos, gail, spacil = _imitation_runs(env, preset, "spacil-table1")
+        expert, demos, gail, spacil = _imitation_runs(env, preset, home)
         runs += [expert, demos, gail, spacil]
         rows.append((env, expert.name, demos.name, gail.name, spacil.name))
         evals.append(
@@ -545,13 +575,7 @@ def _spacil_table1(preset: str) -> ExperimentSpec:
         ),
         default_seeds=(0,) if preset == "quick" else (0, 1, 2, 3, 4),
         notes=(
-            (
-                "The quick preset covers Reacher and Hopper only (Walker2d, HalfCheetah, Ant need far more "
-                "samples than a 2-core machine gives in an hour); TRPO quick settings: batch 5000, experts 200 "
-                "iterations (Reacher 100), GAIL/SPaCIL 100 iterations (Reacher 60)."
-                if preset == "quick"
-                else "The paper preset: batch 50000 (Reacher 5000), 500 iterations (Reacher 200), 5 seeds."
-            ),
+            budget_note,
             "Return: mean action, 100 episodes of the best model; J (Eq. 17) over 150 stochastic trajectories, "
             "in the policy's normalized input space (docs/SPACIL.md), so not comparable to the paper's scale. "
             "Expert: `perturb-check EXPERT --noise 0` (the same return/J evaluation). Gymnasium v5 tasks; the "
@@ -787,6 +811,13 @@ def _build_registry() -> None:
         "SPaCIL Tables 1 and 2",
         "expert → demos → GAIL and SPaCIL: return and J (quick: Reacher, Hopper; paper: all five)",
         _spacil_table1,
+    )
+    _register(
+        "spacil-ant",
+        "issue 17 item 3",
+        "Ant-v5 at the quick budget: expert → demos → GAIL and SPaCIL, return, normalized score and J",
+        _spacil_ant,
+        presets=("quick",),
     )
     _register(
         "spacil-perturb",

@@ -162,7 +162,8 @@ def get_experiment(name: str) -> Experiment:
 def check_preset(experiment: Experiment, preset: str) -> str:
     if preset not in experiment.preset_names:
         raise UsageError(
-            f"--preset {preset!r} is not a preset of {experiment.name}; accepted: {', '.join(PRESETS)}."
+            f"--preset {preset!r} is not a preset of {experiment.name}; accepted: "
+            f"{', '.join(p for p in experiment.preset_names if p in PRESETS)}."
         )
     return preset
 
