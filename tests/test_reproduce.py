@@ -62,14 +62,15 @@ def test_expected_runs():
     assert {s.argv[s.argv.index("--env") + 1] for s in paper.steps if "--env" in s.argv} == {
         f"{e}-v5" for e in ("Reacher", "Hopper", "Walker2d", "HalfCheetah", "Ant")
     }
-    # spacil-ant (issue 17 item 3): spacil-table1's quick chain for Ant only, in its own folder, every step
-    # at the quick preset (the expert's named: its command's default is zoo), Table 3's 15 episodes
+    # spacil-ant (issue 17 item 3): spacil-table1's quick chain for Ant only, in its own folder, GAIL and
+    # SPaCIL at the quick preset, the expert at zoo (named, though it is the command's default)
     ant = plan("spacil-ant", "quick", seeds=(5,))
     assert {s.argv[s.argv.index("--env") + 1] for s in ant.steps if "--env" in s.argv} == {"Ant-v5"}
     assert [s.argv[:2] for s in ant.steps if s.kind == "train"] == [
         ("expert", "--env"), ("demos", str(ant.steps[0].path)), ("train", "gail"), ("train", "spacil")
     ]  # fmt: skip
-    assert all(s.argv[s.argv.index("--preset") + 1] == "quick" for s in ant.steps if "--preset" in s.argv)
+    presets = [s.argv[s.argv.index("--preset") + 1] for s in ant.steps if "--preset" in s.argv]
+    assert presets == ["zoo", "quick", "quick"]
     assert all(s.home == "spacil-ant" for s in ant.steps if s.kind != "report")
     assert ant.steps[-1].argv[:2] == ("perturb-check", str(ant.steps[0].path)) and ant.seeds == (5,)
     # the paper budget of Ant is spacil-table1 --preset paper's; the refusal names what is accepted

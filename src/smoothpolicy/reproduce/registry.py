@@ -481,14 +481,17 @@ def _veronica_robustness(preset: str) -> ExperimentSpec:
     )
 
 
-def _imitation_runs(env: str, preset: str, home: str) -> tuple[Run, Run, Run, Run]:
-    """expert → demos → GAIL and SPaCIL for one Gymnasium environment (held in spacil-table1's folder)."""
+def _imitation_runs(
+    env: str, preset: str, home: str, expert_preset: str | None = None
+) -> tuple[Run, Run, Run, Run]:
+    """expert → demos → GAIL and SPaCIL for one Gymnasium environment (held in ``home``'s folder); the expert
+    at ``expert_preset`` (default: ``preset``)."""
     low = env.lower()
     gym_id = f"{env}-v5"
     q = {"Reacher": (300, 240, 240), "Hopper": (660, 420, 420)}.get(env, (1800, 900, 900))
     expert = Run(
         name=f"{low}-expert",
-        call=Expert(env=gym_id, preset=preset),
+        call=Expert(env=gym_id, preset=expert_preset or preset),
         label="Expert",
         seeded=False,
         home=home,
@@ -536,23 +539,30 @@ def _spacil_ant(preset: str) -> ExperimentSpec:
     return _imitation_table(
         preset,
         ("Ant",),
-        "Ant-v5 at the quick budget (issue 17 item 3: one quick run of each): the TRPO quick expert (200 "
-        "iterations × 5000 steps), Table 3's 15 demonstration episodes, GAIL and SPaCIL 100 iterations × 5000 "
-        "steps with Table 3's Ant weights (λ1 = λ2 = 0.001; not tuned). A budget far below the paper's 25M "
-        "steps per run. The quick spacil-table1 page leaves Ant out; `spacil-table1 --preset paper` trains Ant at "
-        "the paper's budget.",
+        "Ant-v5 at the quick budget (issue 17 item 3: one quick run of each): the expert is the `expert` "
+        "default, TRPO with rl-baselines3-zoo's row (`--preset zoo`, 489 iterations × 2048 steps; the quick "
+        "expert's evaluation return fell from 960 after 5 iterations to 22-80 from iteration 50 on, so its "
+        "best policy was the initial one), Table 3's 15 demonstration episodes, GAIL and SPaCIL at the quick "
+        "preset (100 iterations × 5000 steps) with Table 3's Ant weights (λ1 = λ2 = 0.001; not tuned). A "
+        "budget far below the paper's 25M steps per run. The quick spacil-table1 page leaves Ant out; "
+        "`spacil-table1 --preset paper` trains Ant at the paper's budget.",
         home="spacil-ant",
+        expert_preset="zoo",
     )
 
 
 def _imitation_table(
-    preset: str, envs: tuple[str, ...], budget_note: str, home: str = "spacil-table1"
+    preset: str,
+    envs: tuple[str, ...],
+    budget_note: str,
+    home: str = "spacil-table1",
+    expert_preset: str | None = None,
 ) -> ExperimentSpec:
-    """spacil-table1's page for ``envs`` (runs in ``home``'s folder): per env expert → demos → GAIL and SPaCIL,
-    and the expert's return/J check."""
+    """spacil-table1's page for ``envs`` (runs in ``home``'s folder): per env expert (at ``expert_preset``,
+    default ``preset``) → demos → GAIL and SPaCIL, and the expert's return/J check."""
     runs, rows, evals = [], [], []
     for env in envs:
-        expert, demos, gail, spacil = _imitation_runs(env, preset, home)
+        expert, demos, gail, spacil = _imitation_runs(env, preset, home, expert_preset)
         runs += [expert, demos, gail, spacil]
         rows.append((env, expert.name, demos.name, gail.name, spacil.name))
         evals.append(
