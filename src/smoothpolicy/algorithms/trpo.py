@@ -212,7 +212,8 @@ def trpo_preset(name: str, env_id: str = "Hopper-v5", **overrides: Any) -> TRPOC
 # The preset of an expert when none is named (``smoothpolicy expert``, ``experts.expert_config``): ``zoo``,
 # since 2026-12-22. Measured (docs/BENCHMARKS.md): at 300k Hopper steps, 3 seeds, zoo reaches 1.20x
 # [0.95, 1.99] of sb3-contrib's TRPO with rl-baselines3-zoo's row (no significant difference), quick 0.31x
-# [0.23, 0.51]. GAIL's and SPaCIL's generator keeps ``quick`` (zoo normalizes the environment's reward, which
+# [0.23, 0.51]; over 5 seeds (2 fresh) 0.98x [0.71, 1.30], Walker2d 5 seeds 1.20x [0.81, 1.92]: on par, not
+# better. GAIL's and SPaCIL's generator keeps ``quick`` (zoo normalizes the environment's reward, which
 # GAIL replaces), and the committed experts of the SPaCIL results name ``--preset quick``.
 EXPERT_PRESET = "zoo"
 
