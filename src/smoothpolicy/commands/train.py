@@ -37,8 +37,7 @@ def add_run_options(
 
     p.add_argument("--out", required=True, help="run folder to write (or to continue with --resume)")
     if presets:
-        p.add_argument("--preset", default=preset_default, choices=list(presets),
-                       help=f"{preset_help} (default: {preset_default})")  # fmt: skip
+        p.add_argument("--preset", default=preset_default, choices=list(presets), help=preset_help)
         p.add_argument("--resume", action="store_true", help=resume_help)
     add_no_progress(p)
     add_options(p, cls, skip=skip, nested=nested)
@@ -61,8 +60,8 @@ def add_expert(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=int, default=None, help="environment steps, rounded up to whole iterations of "
                    "--batch-size (default: the preset's iterations; give --steps or --iterations, not both)")  # fmt: skip
     add_run_options(p, TRPOConfig, ("env_id",), TRPO_PRESETS.names, preset_default=EXPERT_PRESET,
-                    preset_help="zoo (rl-baselines3-zoo's tuned MuJoCo TRPO row with sb3-contrib's update and "
-                    "reward scaling, 1M steps; docs/SPACIL.md), quick (the paper's update at a 2-core "
+                    preset_help="zoo (the default: rl-baselines3-zoo's tuned MuJoCo TRPO row with sb3-contrib's "
+                    "update and reward scaling, 1M steps; docs/SPACIL.md), quick (the paper's update at a 2-core "
                     "laptop's budget: the experts of the committed SPaCIL results) or paper (SPaCIL's budget)")  # fmt: skip
     p.set_defaults(func=_cmd_expert, config=expert_config)
 
