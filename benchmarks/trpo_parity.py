@@ -3,8 +3,9 @@
 Arms (``--arms``):
 
 - ``ours``: our TRPO with the quick preset (:func:`trpo_preset`; GAIL/SPaCIL's generator, the `expert`
-  default until 2026-12-22): batch 5000 over 8 copies, γ 0.99, GAE λ 0.97, KL 0.01, CG 10 / damping 0.01, line search ×0.8 × 10, critic 10 epochs × 256
-  at 1e-3, 400-300 / 100-100 tanh, log-std 0, observation normalization.
+  default until 2026-12-22): batch 5000 over 8 copies, γ 0.99, GAE λ 0.97, KL 0.01, CG 10 / damping 0.01,
+  line search ×0.8 × 10, critic 10 epochs × 256 at 1e-3, 400-300 / 100-100 tanh, log-std 0, observation
+  normalization.
 - ``ours-sb3``: the same with :data:`smoothpolicy.algorithms.trpo.SB3_MATCHING` (KL averaged over the
   action dimensions, KL(new‖old) in the line search, per-step normalizer, PyTorch-default init, Adam ε
   1e-5): one update of it equals sb3-contrib's ``train()`` (tests/algorithms/test_trpo_parity.py), and its
@@ -16,8 +17,8 @@ Arms (``--arms``):
   steps, minibatch 128, γ 0.99, λ 0.95, CG 25 / damping 0.1, 20 critic epochs at 1e-3, observation and
   reward normalization, SB3's default 64-64 tanh networks with orthogonal init): the issue's second target.
 - ``ours-zoo``: our TRPO with the ``zoo`` preset (the `expert` default since 2026-12-22: the same row,
-  sb3-contrib's update ``SB3_MATCHING`` with orthogonal init, :class:`~smoothpolicy.algorithms.trpo.RewardScaler` for the reward
-  normalization); its batch is the preset's 2048, not ``--steps``' 5000 of the other arms of ours.
+  sb3-contrib's update ``SB3_MATCHING`` with orthogonal init, :class:`~smoothpolicy.algorithms.trpo.RewardScaler`
+  for the reward normalization); its batch is the preset's 2048, not ``--steps``' 5000 of the other arms of ours.
 
 Every arm and seed is evaluated every ``--every`` environment steps (and at the end) by its mean action on
 the same ``--eval-episodes`` seeded episodes (paired starts). The report gives, per budget point, each

@@ -24,6 +24,8 @@ def displacement(run: str, episodes: int) -> dict:
     from smoothpolicy.evaluation.splits import gym_episode_seed
     from smoothpolicy.policies import load_policy
 
+    # not sim.gym_utils.run_episodes: Ant-v5's observation leaves out the torso's x, and run_episodes keeps
+    # observations, not the simulator state this needs
     policy = load_policy(run)  # forward = the mean action clipped to the limits (the evaluation action)
     env = gym.make("Ant-v5")
     xs, lengths = [], []

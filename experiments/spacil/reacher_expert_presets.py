@@ -6,6 +6,7 @@ intervals over seeds and the paired difference (docs/BENCHMARKS.md, "After the c
 """
 
 import json
+from pathlib import Path
 
 from smoothpolicy.evaluation.stats import bootstrap_ci, paired_difference
 
@@ -17,7 +18,7 @@ files = {
 for p in ("zoo", "quick"):
     for s in (1, 2):
         files[(p, s)] = f"{D}/{p}-seed{s}-expert-perturb.json"
-rows = {k: json.load(open(v))["rows"][0] for k, v in files.items()}
+rows = {k: json.loads(Path(v).read_text())["rows"][0] for k, v in files.items()}
 seeds = (0, 1, 2)
 for k in rows:
     assert rows[k]["reset_seeds"] == rows[("zoo", 0)]["reset_seeds"]
@@ -28,14 +29,14 @@ out = {
     "files": {f"{p}-seed{s}": v for (p, s), v in files.items()},
     "zoo_per_seed": z,
     "quick_per_seed": q,
-    "zoo_mean": sum(z) / 3,
+    "zoo_mean": sum(z) / len(z),
     "zoo_ci95": bootstrap_ci(z, "cost_mean"),
-    "quick_mean": sum(q) / 3,
+    "quick_mean": sum(q) / len(q),
     "quick_ci95": bootstrap_ci(q, "cost_mean"),
     "zoo_minus_quick_by_seed": paired_difference(z, q, "cost_mean"),
     "seed0_by_episode": paired_difference(
         rows[("zoo", 0)]["returns"], rows[("quick", 0)]["returns"], "cost_mean"
     ),
 }
-json.dump(out, open(f"{D}/compare.json", "w"), indent=1)
+Path(f"{D}/compare.json").write_text(json.dumps(out, indent=1))
 print(json.dumps({k: v for k, v in out.items() if k not in ("files", "what")}, indent=0))
