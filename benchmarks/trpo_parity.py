@@ -43,6 +43,7 @@ every run.
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import platform
 import sys
@@ -411,6 +412,49 @@ def markdown(summaries: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def plot(summary: dict[str, Any], path: Path) -> Path | None:
+    """One setting's learning curves side by side: each arm's mean return over seeds against environment
+    steps, its 95 % bootstrap interval over seeds shaded; ``None`` when no point has a value yet."""
+    from smoothpolicy.reporting.report import _plt
+    from smoothpolicy.runio import atomic_write_bytes
+
+    st = summary["setting"]
+    series = {
+        arm: [(r["env_steps"], r[arm]["mean"], *r[arm]["ci95"]) for r in summary["points"] if arm in r]
+        for arm in st["arms"]
+    }
+    if not any(series.values()):
+        return None
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.0, 3.6))
+    for arm, pts in series.items():
+        if not pts:
+            continue
+        x, m, lo, hi = (np.asarray(v, dtype=float) for v in zip(*pts, strict=True))
+        (line,) = ax.plot(x, m, marker="o", markersize=3, label=arm)
+        ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.15, linewidth=0)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel(f"return ({st['eval_episodes']} episodes, mean action)")
+    ax.set_title(f"{st['env_id']}: mean over {len(st['seeds'])} seeds, 95 % interval shaded")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+    return path
+
+
+def _write_report(out: Path, summaries: list[dict[str, Any]], machine: dict[str, Any]) -> None:
+    """``report.json``, ``report.md`` and one ``curves-ENV-STEPS.png`` per setting, each written atomically."""
+    from smoothpolicy.runio import atomic_write_bytes, atomic_write_json
+
+    atomic_write_json(out / "report.json", {"summaries": summaries, "machine": machine})
+    atomic_write_bytes(out / "report.md", markdown(summaries).encode())
+    for s in summaries:
+        plot(s, out / f"curves-{s['setting']['env_id']}-{s['setting']['steps']}.png")
+
+
 # --------------------------------------------------------------------------------------------------
 # Main
 # --------------------------------------------------------------------------------------------------
@@ -554,12 +598,9 @@ def main(argv: list[str] | None = None) -> None:
                     f"({res['seconds']:.0f} s)",
                     flush=True,
                 )
-                summaries_now = [*summaries, summarize(setting, results)]
-                atomic_write_json(out / "report.json", {"summaries": summaries_now, "machine": machine})
-                atomic_write_bytes(out / "report.md", markdown(summaries_now).encode())
+                _write_report(out, [*summaries, summarize(setting, results)], machine)
         summaries.append(summarize(setting, results))
-    atomic_write_json(out / "report.json", {"summaries": summaries, "machine": machine})
-    atomic_write_bytes(out / "report.md", markdown(summaries).encode())
+    _write_report(out, summaries, machine)
     print(markdown(summaries))
 
 
