@@ -50,8 +50,13 @@ def _returns(rec: dict) -> np.ndarray:
     return np.asarray(rec["returns"], dtype=float)
 
 
-def decide(env: str, runs: dict[object, dict[int, dict]]) -> dict:
-    """Apply the registered rule to one environment's runs; returns the rows and the choice."""
+def decide(
+    env: str,
+    runs: dict[object, dict[int, dict]],
+    current_values: dict[str, tuple[float, float]] | None = None,
+) -> dict:
+    """Apply the registered rule to one environment's runs (the current values: ``current_values``, else
+    :data:`CURRENT`); returns the rows and the choice."""
     gail = runs.get("gail", {})
     rows = []
     for key in sorted(k for k in runs if k != "gail"):
@@ -76,7 +81,7 @@ def decide(env: str, runs: dict[object, dict[int, dict]]) -> dict:
             "gail_J_per_seed": [gail[s]["J"] for s in seeds],
             "admissible": not significantly_below,
         })  # fmt: skip
-    current = CURRENT.get(env)
+    current = (current_values or CURRENT).get(env)
     cur = next((r for r in rows if (r["lambda1"], r["lambda2"]) == current), None)
     choice, why = current, "current value kept"
     admissible = [r for r in rows if r["admissible"]]
@@ -137,8 +142,23 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("root", type=Path)
     ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument(
+        "--current",
+        action="append",
+        metavar="ENV=L1,L2",
+        help="the current value of ENV's weights when the screening was registered (default: the session-4 "
+        "screening's, hopper=300,1 and reacher=0.01,0.001); repeat per environment",
+    )
     args = ap.parse_args()
-    res = [decide(env, runs) for env, runs in sorted(_load(args.root).items())]
+    current = dict(CURRENT)
+    for item in args.current or ():
+        env, _, pair = item.partition("=")
+        try:
+            l1, l2 = (float(v) for v in pair.split(","))
+        except ValueError:
+            ap.error(f"--current {item!r}: expected ENV=L1,L2 such as hopper=1000,1")
+        current[env] = (l1, l2)
+    res = [decide(env, runs, current) for env, runs in sorted(_load(args.root).items())]
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(args.out / "summary.json", res)
     atomic_write_bytes(args.out / "report.md", (_md(res) + "\n").encode())
