@@ -382,14 +382,16 @@ def summarize(setting: Setting, results: dict[tuple[str, int], dict[str, Any]]) 
 
 
 def markdown(summaries: list[dict[str, Any]]) -> str:
-    """The report's tables: mean return over seeds [95 % interval] per arm, and each arm's ratio to sb3 and to
-    sb3-zoo (where those arms ran)."""
+    """The report's tables: mean return over seeds [95 % interval] per arm, ``ours`` and ``ours-sb3``'s ratio
+    to sb3 and ``ours`` and ``ours-zoo``'s to sb3-zoo (where those arms ran)."""
     lines = []
     for s in summaries:
         st = s["setting"]
         arms = st["arms"]
-        ratios = [a for a in arms if a != "sb3"] if "sb3" in arms else []
-        zoo = [a for a in arms if a not in ("sb3", "sb3-zoo")] if "sb3-zoo" in arms else []
+        # the pairs the issue compares: our arms with sb3's hyperparameters against sb3, and the expert default
+        # (ours-zoo; ours until 2026-12-22) against sb3 with rl-zoo's (report.json keeps every ratio)
+        ratios = [a for a in arms if a in ("ours", "ours-sb3")] if "sb3" in arms else []
+        zoo = [a for a in arms if a in ("ours", "ours-zoo")] if "sb3-zoo" in arms else []
         lines += [f"### {st['env_id']}, {len(st['seeds'])} seeds, {st['steps']:,} steps", ""]
         header = ["env steps", *arms, *(f"{a} / sb3" for a in ratios), *(f"{a} / sb3-zoo" for a in zoo)]
         lines += ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
