@@ -64,9 +64,8 @@ def main() -> None:
     if any(e["reset_seeds"] != resets for e in evals.values()) or reacher["random"]["reset_seeds"] != resets:
         raise SystemExit("the evaluations do not share their test resets")
     zero = zero_action_returns(resets)
-    zero_val = zero_action_returns(
-        list(range(gym_episode_seed("val"), gym_episode_seed("val") + len(resets)))
-    )
+    val_resets = list(range(gym_episode_seed("val"), gym_episode_seed("val") + len(resets)))
+    zero_val = zero_action_returns(val_resets)
 
     out: dict = {
         "env_id": ENV,
@@ -78,7 +77,12 @@ def main() -> None:
             "return_std": float(zero.std()),
             "normalized_score": float((zero.mean() - r_random) / (r_expert - r_random)),
         },
-        "val": {"return_mean": float(zero_val.mean()), "return_std": float(zero_val.std())},
+        "val": {
+            "reset_seeds": val_resets,
+            "returns": zero_val.tolist(),
+            "return_mean": float(zero_val.mean()),
+            "return_std": float(zero_val.std()),
+        },
         "R_expert": r_expert,
         "R_random": r_random,
         "methods": {},
@@ -94,8 +98,12 @@ def main() -> None:
             "minus_zero_ci95": seeds_interval(per_seed),
         }
     atomic_write_json(args.out, out)
-    print(json.dumps({k: v for k, v in out.items() if k != "test"}, indent=1))
-    print("zero action, test:", {k: v for k, v in out["test"].items() if k not in ("returns", "reset_seeds")})
+    print(json.dumps({k: v for k, v in out.items() if k not in ("test", "val")}, indent=1))
+    for split in ("test", "val"):
+        print(
+            f"zero action, {split}:",
+            {k: v for k, v in out[split].items() if k not in ("returns", "reset_seeds")},
+        )
 
 
 if __name__ == "__main__":
