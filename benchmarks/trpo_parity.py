@@ -33,6 +33,8 @@ starts, not random streams). Issue 17's target: ``ours`` ≥ 0.9 × ``sb3`` at e
     OMP_NUM_THREADS=1 python benchmarks/trpo_parity.py --env Hopper-v5 --steps 250000 --seeds 0 1 2 3 4
     # smoke test (seconds): 1 seed, 2 iterations of 1000 steps, 2 evaluation episodes
     OMP_NUM_THREADS=1 python benchmarks/trpo_parity.py --quick --out /tmp/trpo-parity-smoke
+    # the report and figures of whatever has finished, training nothing (e.g. while runs are under way)
+    python benchmarks/trpo_parity.py --env Hopper-v5 --steps 1000000 --seeds 0 1 2 --every 100000 --report-only
 
 Each finished (setting, arm, seed) is written to ``OUT/curves/*.json`` and skipped when the script runs
 again, so an interrupted suite continues where it stopped (our runs also resume inside a run from their
@@ -498,6 +500,12 @@ def main(argv: list[str] | None = None) -> None:
         help="instead of curves: our default TRPO for this many iterations, with sb3-contrib's update rule "
         "applied to a copy of the policy on each batch (OUT/probe-ENV.json)",
     )
+    ap.add_argument(
+        "--report-only",
+        action="store_true",
+        help="write OUT's report and figures from the curves already in OUT/curves; train nothing (a missing "
+        "arm or seed is left out of the means)",
+    )
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", default="runs/trpo-parity")
     args = ap.parse_args(argv)
@@ -572,7 +580,11 @@ def main(argv: list[str] | None = None) -> None:
                     if arm != "ours-sb3" or cached.get("revision") == OURS_SB3_REVISION:
                         results[(arm, seed)] = cached
                         continue
+                    if args.report_only:
+                        continue
                     _set_aside_stale(out, setting, arm, seed, path)
+                if args.report_only:  # report what has finished; train nothing
+                    continue
                 if arm == "ours-sb3":  # an interrupted run resumes only if it was started after the fix
                     folder = out / "runs" / f"{setting.name}-{arm}-seed{seed}"
                     marker = folder.with_name(folder.name + ".revision")
