@@ -5,7 +5,7 @@ that always outputs the zero action pays no control cost. This script runs that 
 as the committed evaluations (``docs/reproduce/spacil-table1-quick/evals/reacher-*-seed*.json``'s
 ``reset_seeds``) and val's, scores it with the report's R_expert and R_random, and gives each method's return
 minus the zero policy's, paired by reset within a seed, averaged per seed, with a 95 % percentile-bootstrap
-interval over the seeds (10,000 resamples).
+interval over the seeds (the project's `bootstrap_ci`, 10,000 resamples).
 
     OMP_NUM_THREADS=1 python experiments/spacil/reacher_zero_action.py \\
         docs/reproduce/spacil-table1-quick --out docs/reproduce/spacil-table1-quick/reacher-zero-action.json
@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from smoothpolicy.evaluation.splits import gym_episode_seed
-from smoothpolicy.evaluation.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED
+from smoothpolicy.evaluation.stats import bootstrap_ci
 from smoothpolicy.runio import atomic_write_json
 from smoothpolicy.sim.gym_utils import run_episodes
 
@@ -36,12 +36,6 @@ def zero_action_returns(reset_seeds: list[int]) -> np.ndarray:
         lambda obs: torch.zeros(obs.shape[0], 2), ENV, len(reset_seeds), seed=reset_seeds[0]
     )
     return np.asarray(returns.returns, dtype=float)
-
-
-def seeds_interval(values: np.ndarray) -> list[float]:
-    rng = np.random.default_rng(BOOTSTRAP_SEED)
-    draws = values[rng.integers(0, len(values), size=(BOOTSTRAP_RESAMPLES, len(values)))].mean(axis=1)
-    return [float(q) for q in np.quantile(draws, [0.025, 0.975])]
 
 
 def main() -> None:
@@ -95,7 +89,7 @@ def main() -> None:
             "seeds": seeds,
             "minus_zero_per_seed": per_seed.tolist(),
             "minus_zero_mean": float(per_seed.mean()),
-            "minus_zero_ci95": seeds_interval(per_seed),
+            "minus_zero_ci95": bootstrap_ci(per_seed, "task_error_mean"),  # a plain mean's interval
         }
     atomic_write_json(args.out, out)
     print(json.dumps({k: v for k, v in out.items() if k not in ("test", "val")}, indent=1))
