@@ -118,3 +118,33 @@ def test_no_random_return_means_no_score_and_says_why(tmp_path):
     row = next(line for line in text.splitlines() if line.startswith("| Hopper | GAIL |"))
     assert row.split(" | ")[4] == "–"  # no normalized score; the other cells stay
     assert "1200.00 [" in row and "- Hopper, issue 17's target: J ≤ 0.75× GAIL's" in text
+
+
+def test_the_zero_action_reference_and_each_methods_gain_over_it(tmp_path):
+    from smoothpolicy.evaluation import gym_episode_seed, zero_action_return
+    from smoothpolicy.reproduce.summary import render_table
+
+    p = plan("spacil-table1", "quick", seeds=(0, 1, 2), runs_root=tmp_path / "r", reports_root=tmp_path / "p")
+    _fill(p)
+    zero = zero_action_return("Hopper-v5", episodes=EXPERT_EPISODES, split="test")
+    resets = [gym_episode_seed("test") + k for k in range(EXPERT_EPISODES)]
+    assert zero["reset_seeds"] == resets
+    offsets = {0: 2.0, 1: -1.0, 2: 4.0}  # GAIL's seed s returns the zero action's + offset on every reset
+    for s, off in offsets.items():
+        path = p.run_path("hopper-gail", s) / "eval-final.json"
+        rec = json.loads(path.read_text())
+        rets = [r + off for r in zero["returns"]][::-1]  # in another order: the pairing is by reset
+        path.write_text(json.dumps({**rec, "returns": rets, "reset_seeds": resets[::-1]}))
+    text = render_table(p.spec.tables[0], p)
+    nums = json.loads((p.report_dir / "imitation.json").read_text())
+    z = next(n for n in nums if n["env"] == "Hopper")["zero_action"]
+    assert z["returns"] == pytest.approx(zero["returns"], rel=1e-12)
+    random = next(n for n in nums if n["env"] == "Hopper")["random"]["return_mean"]
+    assert z["score"] == pytest.approx(normalized_score(zero["return_mean"], 3000.0, random))
+    gain = z["gain"]["GAIL"]
+    assert gain["values"] == pytest.approx([2.0, -1.0, 4.0]) and gain["mean"] == pytest.approx(5.0 / 3)
+    lo, hi = bootstrap_ci(np.array([2.0, -1.0, 4.0]), "task_error_mean")
+    row = f"| Hopper | {zero['return_mean']:.2f} ({z['score']:.3f}) | 1.67 [{lo:.2f}, {hi:.2f}] | – |"
+    assert row in text.splitlines()
+    assert z["gain"]["SPaCIL"] is None  # its records carry no per-episode returns
+    assert f"the zero action (the action 0 at every step, the same resets): {zero['return_mean']:.2f}" in text

@@ -28,6 +28,7 @@ from smoothpolicy.evaluation.gym import (
     check_j_states,
     check_noise_scale,
     evaluate_gym_policy,
+    gain_over_reference,
     imitation_comparison,
     j_trajectory_states,
     measure_j,
@@ -39,6 +40,7 @@ from smoothpolicy.evaluation.gym import (
     perturbation_over_seeds,
     random_policy_return,
     states_digest,
+    zero_action_return,
 )
 from smoothpolicy.evaluation.model_check import evaluate_on_model
 from smoothpolicy.evaluation.protocol import (
@@ -121,6 +123,7 @@ __all__ = [
     "evaluation_noise",
     "evaluation_problems",
     "failure_rule",
+    "gain_over_reference",
     "gym_episode_seed",
     "imitation_comparison",
     "j_trajectory_states",
@@ -146,4 +149,5 @@ __all__ = [
     "stable_mask",
     "states_digest",
     "verdict_sentence",
+    "zero_action_return",
 ]

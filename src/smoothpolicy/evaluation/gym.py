@@ -462,6 +462,93 @@ def random_policy_return(
     }
 
 
+def zero_action_return(
+    env_id: str, *, episodes: int = RANDOM_POLICY_EPISODES, split: str = DEFAULT_SPLIT
+) -> dict[str, Any]:
+    """The return of the do-nothing policy (the action ``0`` at every step) over ``episodes`` episodes of
+    ``split``, from the resets of :func:`random_policy_return` (episode ``k``: ``reset(seed=base + k)``).
+
+    A second floor beside ``R_random``: on a task whose reward charges for control (Reacher), a uniformly
+    random policy pays the full control cost, so a policy can score well above 0 on the normalized score by
+    moving little; scoring above the zero action is the least a policy that learned the task must do.
+
+    Returns:
+        the record of :func:`random_policy_return` with ``policy`` ``"zero"`` and no ``action_seed``.
+
+    Raises:
+        ValueError: ``0`` lies outside the action box (the do-nothing action is not admissible).
+    """
+    from smoothpolicy.sim.gym_utils import env_info, run_episodes
+
+    base = gym_episode_seed(check_split(split))
+    info = env_info(env_id)
+    low, high = np.asarray(info.act_low, dtype=np.float64), np.asarray(info.act_high, dtype=np.float64)
+    if not (np.all(low <= 0.0) and np.all(high >= 0.0)):
+        raise ValueError(
+            f"{env_id}'s action box [{low.tolist()}, {high.tolist()}] does not contain 0; the zero-action "
+            "reference needs the do-nothing action to be admissible."
+        )
+    act_dim = low.shape[0]
+    ep = run_episodes(
+        lambda obs: torch.zeros(obs.shape[0], act_dim, dtype=torch.float64),
+        env_id,
+        episodes,
+        base,
+        num_envs=1,
+    )
+    return {
+        "env_id": env_id,
+        "split": split,
+        "policy": "zero",
+        "return_mean": float(ep.returns.mean()),
+        "return_std": float(ep.returns.std()),
+        "length_mean": float(ep.lengths.mean()),
+        "returns": [float(r) for r in ep.returns],
+        "episodes": int(episodes),
+        "reset_seeds": [base + k for k in range(int(episodes))],
+    }
+
+
+def gain_over_reference(
+    records: Mapping[int, Mapping[str, Any]],
+    reference: Mapping[str, Any],
+    *,
+    resamples: int | None = None,
+    seed: int | None = None,
+) -> dict[str, Any] | None:
+    """How much each training seed's policy scores above a reference policy, paired episode by episode.
+
+    Args:
+        records: ``{training seed: final evaluation}`` with per-episode ``returns`` and their
+            ``reset_seeds`` (``eval-final.json``).
+        reference: a record with ``returns`` and ``reset_seeds`` (:func:`zero_action_return`,
+            :func:`random_policy_return`).
+
+    Per seed: the mean over episodes of ``return − reference return`` of the same reset (the resets both
+    have; a seed sharing none is left out). Returns ``None`` when no seed pairs, else ``{"seeds", "values",
+    "mean", "std", "ci95", "episodes"}``: the mean over seeds and its 95 % percentile-bootstrap interval over
+    seeds (``None`` below 2 seeds), ``episodes`` the paired episodes per seed.
+    """
+    from smoothpolicy.evaluation.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED
+
+    ref = dict(zip((int(s) for s in reference["reset_seeds"]), (float(r) for r in reference["returns"])))
+    per: dict[int, float] = {}
+    counts: dict[int, int] = {}
+    for s, rec in records.items():
+        rets, resets = rec.get("returns"), rec.get("reset_seeds")
+        if rets is None or resets is None or len(rets) != len(resets):
+            continue
+        diffs = [float(r) - ref[int(k)] for r, k in zip(rets, resets) if int(k) in ref]
+        if diffs:
+            per[int(s)], counts[int(s)] = float(np.mean(diffs)), len(diffs)
+    resamples = BOOTSTRAP_RESAMPLES if resamples is None else int(resamples)
+    seed = BOOTSTRAP_SEED if seed is None else int(seed)
+    out = _over_seeds(per, resamples, seed)
+    if out is not None:
+        out["episodes"] = [counts[s] for s in out["seeds"]]
+    return out
+
+
 # ------------------------------------------------------------------ GAIL vs SPaCIL over training seeds
 IMITATION_J_TARGET = 0.75  # issue 17: SPaCIL's J at most 0.75 × GAIL's, at a return not significantly below
 IMITATION_METHODS = ("GAIL", "SPaCIL")
@@ -765,6 +852,7 @@ __all__ = [
     "check_j_states",
     "check_noise_scale",
     "evaluate_gym_policy",
+    "gain_over_reference",
     "imitation_comparison",
     "j_trajectory_states",
     "measure_j",
@@ -776,4 +864,5 @@ __all__ = [
     "perturbation_over_seeds",
     "random_policy_return",
     "states_digest",
+    "zero_action_return",
 ]

@@ -397,32 +397,60 @@ def _demo_cell(ctx: _Ctx, demos: str) -> str:
 
 
 IMITATION_JSON = "imitation.json"
-_RANDOM_RETURNS: dict[tuple[str, str, int], dict[str, Any]] = {}  # one computation per process
+_REFERENCE_RETURNS: dict[tuple[str, str, str, int], dict[str, Any]] = {}  # one computation per process
 
 
-def _random_return(env_id: str | None, split: str, episodes: int) -> tuple[dict[str, Any] | None, str | None]:
-    """``(R_random record, None)`` or ``(None, why not)``; computed once per env, split and episode count."""
+def _reference_return(
+    kind: str, env_id: str | None, split: str, episodes: int
+) -> tuple[dict[str, Any] | None, str | None]:
+    """``(record, None)`` or ``(None, why not)`` of a reference policy, ``kind`` ``"random"``
+    (``R_random``, :func:`~smoothpolicy.evaluation.random_policy_return`) or ``"zero"``
+    (:func:`~smoothpolicy.evaluation.zero_action_return`); computed once per kind, env, split and count."""
     import gymnasium as gym
 
-    from smoothpolicy.evaluation import random_policy_return
+    from smoothpolicy.evaluation import random_policy_return, zero_action_return
     from smoothpolicy.runio import UsageError
 
     if not env_id:
         return None, "the environment id is not known"
-    key = (env_id, split, int(episodes))
-    if key not in _RANDOM_RETURNS:
+    key = (kind, env_id, split, int(episodes))
+    if key not in _REFERENCE_RETURNS:
+        fn = random_policy_return if kind == "random" else zero_action_return
         try:
-            _RANDOM_RETURNS[key] = random_policy_return(env_id, episodes=episodes, split=split)
+            _REFERENCE_RETURNS[key] = fn(env_id, episodes=episodes, split=split)
         except (ImportError, UsageError, ValueError, gym.error.Error) as exc:
             return None, f"{type(exc).__name__}: {exc}"
-    return dict(_RANDOM_RETURNS[key]), None
+    return dict(_REFERENCE_RETURNS[key]), None
+
+
+def _zero_block(
+    zero: dict[str, Any] | None, recs: dict[str, dict[int, dict]], expert: float | None, random: float | None
+) -> dict[str, Any] | None:
+    """The zero action's record with its normalized score and each method's gain over it, paired by reset
+    (:func:`~smoothpolicy.evaluation.gain_over_reference`); ``None`` without the zero action's return."""
+    from smoothpolicy.evaluation import gain_over_reference, normalized_score
+
+    if zero is None:
+        return None
+    score = None
+    if expert is not None and random is not None:
+        try:
+            score = float(normalized_score(zero["return_mean"], expert, random))
+        except ValueError:
+            score = None
+    return {
+        **zero,
+        "score": score,
+        "gain": {name: gain_over_reference(r, zero) for name, r in recs.items()},
+    }
 
 
 def imitation_numbers(t: ImitationTable, ctx: _Ctx) -> list[dict[str, Any]]:
-    """Per environment: the expert's noise-0 perturb-check row, ``R_random`` on the plan's split (computed
-    here when the expert and a GAIL or SPaCIL seed have results), and
-    :func:`smoothpolicy.evaluation.imitation_comparison` of the per-seed final records (also written to
-    ``imitation.json``)."""
+    """Per environment: the expert's noise-0 perturb-check row, ``R_random`` and the zero action's return on
+    the plan's split (computed here when the expert and a GAIL or SPaCIL seed have results),
+    :func:`smoothpolicy.evaluation.imitation_comparison` of the per-seed final records, and ``zero_action``:
+    the zero action's record, its normalized score and each method's gain over it paired by reset (all
+    also written to ``imitation.json``)."""
     from smoothpolicy.evaluation import imitation_comparison
     from smoothpolicy.evaluation.gym import RANDOM_POLICY_EPISODES
 
@@ -435,11 +463,13 @@ def imitation_numbers(t: ImitationTable, ctx: _Ctx) -> list[dict[str, Any]]:
             finals = ((s, ctx.final(d)) for s, d in zip(ctx.plan.seeds_of(run), ctx.dirs(run)))
             recs[name] = {int(s): r for s, r in finals if r}
         expert_return = row0.get("return_mean")
-        random = why = None
+        random = why = zero = zero_why = None
         if expert_return is not None and (recs["GAIL"] or recs["SPaCIL"]):
             ex = ctx.perturb(ctx.dirs(expert)[0]) or {}
             env_id = ex.get("env_id") or getattr(run_by_name(ctx.plan.spec, gail).call, "env", None)
-            random, why = _random_return(env_id, split, int(row0.get("episodes", RANDOM_POLICY_EPISODES)))
+            n = int(row0.get("episodes", RANDOM_POLICY_EPISODES))
+            random, why = _reference_return("random", env_id, split, n)
+            zero, zero_why = _reference_return("zero", env_id, split, n)
         nums = imitation_comparison(
             recs["GAIL"],
             recs["SPaCIL"],
@@ -457,6 +487,10 @@ def imitation_numbers(t: ImitationTable, ctx: _Ctx) -> list[dict[str, Any]]:
                 "random": random,
                 "random_error": why,
                 **nums,
+                "zero_action": _zero_block(
+                    zero, recs, expert_return, None if random is None else random["return_mean"]
+                ),
+                "zero_action_error": zero_why,
             }
         )
     return out
@@ -502,7 +536,40 @@ def _references(num: dict[str, Any]) -> str:
         f"R_random = {rnd['return_mean']:.2f} ± {rnd['return_std']:.2f} (uniformly random actions, "
         f"{rnd['episodes']} episodes from resets {seeds[0]}…{seeds[-1]}, action seed {rnd['action_seed']})"
     )
-    return text + (f"; {num['score_error']}" if num["score_error"] else "") + "."
+    text += f"; {num['score_error']}" if num["score_error"] else ""
+    zero = num.get("zero_action")
+    if zero is not None:
+        score = "" if zero["score"] is None else f", normalized score {zero['score']:.3f}"
+        text += (
+            f"; the zero action (the action 0 at every step, the same resets): {zero['return_mean']:.2f} "
+            f"± {zero['return_std']:.2f}{score}"
+        )
+    elif num.get("zero_action_error"):
+        text += f"; the zero action's return not computed ({num['zero_action_error']})"
+    return text + "."
+
+
+def _zero_gain_lines(nums: list[dict[str, Any]], n_plan: int) -> list[str]:
+    """The table of each method's gain over the zero action (none when no environment has it)."""
+    have = [n for n in nums if n.get("zero_action") is not None]
+    if not have:
+        return []
+    out = [
+        "Gain over the zero action, paired by reset: each seed's mean over episodes of its return minus the "
+        "zero action's return from the same reset, then the mean over seeds [95 % percentile-bootstrap "
+        "interval over seeds]. The normalized score's 0 is a random policy; on a task that charges for "
+        "control (Reacher) doing nothing scores well above it, and a method whose gain's interval reaches 0 "
+        "has not been shown to do better than doing nothing.",
+        "",
+        "| env | zero action: return (normalized score) | GAIL − zero action | SPaCIL − zero action |",
+        "|---|---|---|---|",
+    ]
+    for n in have:
+        z = n["zero_action"]
+        score = MISSING if z["score"] is None else f"{z['score']:.3f}"
+        cells = [_seed_cell(z["gain"].get(m), ".2f", n_plan) for m in ("GAIL", "SPaCIL")]
+        out.append(f"| {n['env']} | {z['return_mean']:.2f} ({score}) | {cells[0]} | {cells[1]} |")
+    return [*out, ""]
 
 
 def _imitation_seeds_table(t: ImitationTable, ctx: _Ctx) -> str:
@@ -555,6 +622,7 @@ def _imitation_seeds_table(t: ImitationTable, ctx: _Ctx) -> str:
         "",
         *(f"- {_references(num)}" for num in nums),
         "",
+        *_zero_gain_lines(nums, n_plan),
         "SPaCIL vs GAIL, paired over the seeds both have (same seeds, same demonstrations): the return "
         "difference SPaCIL − GAIL and the ratios of the mean J, each with its 95 % percentile-bootstrap "
         'interval over seeds (the two runs of a seed resampled together). "A is better than B" only when the '
