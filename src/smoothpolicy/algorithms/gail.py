@@ -168,13 +168,15 @@ def _spacil(trpo: TRPOConfig, lambdas: Mapping[str, float]) -> GAILConfig:
 PAPER: MappingProxyType[str, GAILConfig] = MappingProxyType(
     {family: _spacil(TRPO_PAPER[family], table3(family)) for family in (*TABLE3, OTHER_ENVS)}
 )
-# quick: TRPO quick (batch 5000, γ 0.99) for 100 iterations (Reacher 60) with 5 evaluation episodes, λ of
-# QUICK_LAMBDAS where given (Hopper) else Table 3; a Hopper run (500k environment steps) took 5–8 minutes on a
-# shared 2-core machine with one torch thread, final evaluation included.
+# quick: TRPO quick (batch 5000, γ 0.99) for 100 iterations (Reacher 200, the paper's Reacher budget: 60 did
+# not learn it; docs/TUNING.md, "GAIL's Reacher budget, a choice on four seeds") with 5 evaluation episodes, λ
+# of QUICK_LAMBDAS where given (Hopper) else Table 3; a Hopper run (500k environment steps) took 5–8 minutes
+# and a Reacher run (1M steps) 9-17 minutes on a shared 2-core machine with one torch thread, final evaluation
+# included.
 QUICK: MappingProxyType[str, GAILConfig] = MappingProxyType(
     {
         family: _spacil(
-            replace(TRPO_QUICK[family], iterations=60 if family == "Reacher" else 100, eval_episodes=5),
+            replace(TRPO_QUICK[family], iterations=200 if family == "Reacher" else 100, eval_episodes=5),
             QUICK_LAMBDAS.get(family, table3(family)),
         )
         for family in (*TABLE3, OTHER_ENVS)

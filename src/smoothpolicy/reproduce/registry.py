@@ -488,7 +488,7 @@ def _imitation_runs(
     at ``expert_preset`` (default: ``preset``)."""
     low = env.lower()
     gym_id = f"{env}-v5"
-    q = {"Reacher": (300, 240, 240), "Hopper": (660, 420, 420)}.get(env, (1800, 900, 900))
+    q = {"Reacher": (300, 780, 780), "Hopper": (660, 420, 420)}.get(env, (1800, 900, 900))
     expert = Run(
         name=f"{low}-expert",
         call=Expert(env=gym_id, preset=expert_preset or preset),
@@ -528,7 +528,7 @@ def _spacil_table1(preset: str) -> ExperimentSpec:
         (
             "The quick preset covers Reacher and Hopper only (Walker2d, HalfCheetah, Ant need far more "
             "samples than a 2-core machine gives in an hour); TRPO quick settings: batch 5000, experts 200 "
-            "iterations (Reacher 100), GAIL/SPaCIL 100 iterations (Reacher 60)."
+            "iterations (Reacher 100), GAIL/SPaCIL 100 iterations (Reacher 200, the paper's)."
             if preset == "quick"
             else "The paper preset: batch 50000 (Reacher 5000), 500 iterations (Reacher 200), 5 seeds."
         ),
