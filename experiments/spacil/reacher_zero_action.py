@@ -2,13 +2,16 @@
 
 The normalized score's 0 is a uniformly random policy, whose control cost dominates Reacher's return; a policy
 that always outputs the zero action pays no control cost. This script runs that policy on the same test resets
-as the committed evaluations (``docs/reproduce/spacil-table1-quick/evals/reacher-*-seed*.json``'s
+as the committed evaluations (``docs/reproduce/spacil-table1-quick-reacher60/evals/reacher-*-seed*.json``'s
 ``reset_seeds``) and val's, scores it with the report's R_expert and R_random, and gives each method's return
 minus the zero policy's, paired by reset within a seed, averaged per seed, with a 95 % percentile-bootstrap
-interval over the seeds (the project's `bootstrap_ci`, 10,000 resamples).
+interval over the seeds (the project's `bootstrap_ci`, 10,000 resamples). Since session 10 the
+`spacil-table1` report computes the same floor itself (`zero_action_return`, `gain_over_reference`); this
+script is kept for the 60-iteration page it was run on.
 
     OMP_NUM_THREADS=1 python experiments/spacil/reacher_zero_action.py \\
-        docs/reproduce/spacil-table1-quick --out docs/reproduce/spacil-table1-quick/reacher-zero-action.json
+        docs/reproduce/spacil-table1-quick-reacher60 \\
+        --out docs/reproduce/spacil-table1-quick-reacher60/reacher-zero-action.json
 """
 
 from __future__ import annotations
