@@ -45,17 +45,21 @@ def test_normalized_score_is_an_error_without_a_scale():
         normalized_score(5.0, 10.0, -math.inf)
 
 
-def _hand_loop(env_id: str, episodes: int, base: int, action_seed: int) -> list[float]:
-    """Episode k from reset(seed=base + k), actions from the env's own seeded action space."""
+def _hand_loop(env_id: str, episodes: int, base: int, action_seed: int | None) -> list[float]:
+    """Episode k from reset(seed=base + k), written with Gymnasium directly: actions from the env's own
+    action space seeded with ``action_seed``, or the action 0 at every step (``action_seed=None``)."""
     env = gym.make(env_id)
-    env.action_space.seed(action_seed)
+    if action_seed is not None:
+        env.action_space.seed(action_seed)
+    zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
     returns = []
     try:
         for k in range(episodes):
             env.reset(seed=base + k)
             total, done = 0.0, False
             while not done:
-                _, r, terminated, truncated, _ = env.step(env.action_space.sample())
+                a = zero if action_seed is None else env.action_space.sample()
+                _, r, terminated, truncated, _ = env.step(a)
                 total += float(r)
                 done = terminated or truncated
             returns.append(total)
@@ -87,31 +91,12 @@ def test_random_return_is_deterministic_for_a_seed_and_follows_split_and_seed():
     assert val["returns"] != a["returns"]
 
 
-def _zero_loop(env_id: str, episodes: int, base: int) -> list[float]:
-    """Episode k from reset(seed=base + k), the action 0 at every step, written with Gymnasium directly."""
-    env = gym.make(env_id)
-    zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
-    returns = []
-    try:
-        for k in range(episodes):
-            env.reset(seed=base + k)
-            total, done = 0.0, False
-            while not done:
-                _, r, terminated, truncated, _ = env.step(zero)
-                total += float(r)
-                done = terminated or truncated
-            returns.append(total)
-    finally:
-        env.close()
-    return returns
-
-
 @pytest.mark.parametrize("env_id", ["Reacher-v5", "Hopper-v5"])
 def test_zero_action_return_equals_a_hand_loop_with_gymnasium(env_id):
     rec = zero_action_return(env_id, episodes=4, split="val")
     base = gym_episode_seed("val")
     assert rec["policy"] == "zero" and rec["reset_seeds"] == [base + k for k in range(4)]
-    np.testing.assert_allclose(rec["returns"], _zero_loop(env_id, 4, base), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(rec["returns"], _hand_loop(env_id, 4, base, None), rtol=1e-12, atol=1e-12)
     assert rec["return_mean"] == pytest.approx(np.mean(rec["returns"]), rel=1e-12)
     assert rec["return_std"] == pytest.approx(np.std(rec["returns"]), rel=1e-12)
 

@@ -410,6 +410,26 @@ def normalized_score(
     return float(out) if out.ndim == 0 else out
 
 
+def _reference_record(act, env_id: str, episodes: int, split: str, policy: str) -> dict[str, Any]:
+    """A reference policy ``act`` run for ``episodes`` episodes of ``split`` one after the other, episode
+    ``k`` from ``reset(seed=gym_episode_seed(split) + k)``, as the record of :func:`random_policy_return`."""
+    from smoothpolicy.sim.gym_utils import run_episodes
+
+    base = gym_episode_seed(split)
+    ep = run_episodes(act, env_id, episodes, base, num_envs=1)
+    return {
+        "env_id": env_id,
+        "split": split,
+        "policy": policy,
+        "return_mean": float(ep.returns.mean()),
+        "return_std": float(ep.returns.std()),
+        "length_mean": float(ep.lengths.mean()),
+        "returns": [float(r) for r in ep.returns],
+        "episodes": int(episodes),
+        "reset_seeds": [base + k for k in range(int(episodes))],
+    }
+
+
 def random_policy_return(
     env_id: str,
     *,
@@ -433,10 +453,9 @@ def random_policy_return(
     Raises:
         ValueError: the action space is not bounded on every side.
     """
-    from smoothpolicy.sim.gym_utils import env_info, run_episodes
+    from smoothpolicy.sim.gym_utils import env_info
 
-    base = gym_episode_seed(check_split(split))
-    a_seed = base if action_seed is None else int(action_seed)
+    a_seed = gym_episode_seed(check_split(split)) if action_seed is None else int(action_seed)
     info = env_info(env_id)
     low, high = np.asarray(info.act_low, dtype=np.float64), np.asarray(info.act_high, dtype=np.float64)
     if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
@@ -447,19 +466,7 @@ def random_policy_return(
         draws = [rng.uniform(low, high, size=low.shape) for _ in range(obs.shape[0])]
         return torch.as_tensor(np.stack(draws), dtype=torch.float64)
 
-    ep = run_episodes(act, env_id, episodes, base, num_envs=1)
-    return {
-        "env_id": env_id,
-        "split": split,
-        "policy": "uniform",
-        "return_mean": float(ep.returns.mean()),
-        "return_std": float(ep.returns.std()),
-        "length_mean": float(ep.lengths.mean()),
-        "returns": [float(r) for r in ep.returns],
-        "episodes": int(episodes),
-        "reset_seeds": [base + k for k in range(int(episodes))],
-        "action_seed": a_seed,
-    }
+    return {**_reference_record(act, env_id, episodes, split, "uniform"), "action_seed": a_seed}
 
 
 def zero_action_return(
@@ -478,9 +485,9 @@ def zero_action_return(
     Raises:
         ValueError: ``0`` lies outside the action box (the do-nothing action is not admissible).
     """
-    from smoothpolicy.sim.gym_utils import env_info, run_episodes
+    from smoothpolicy.sim.gym_utils import env_info
 
-    base = gym_episode_seed(check_split(split))
+    check_split(split)
     info = env_info(env_id)
     low, high = np.asarray(info.act_low, dtype=np.float64), np.asarray(info.act_high, dtype=np.float64)
     if not (np.all(low <= 0.0) and np.all(high >= 0.0)):
@@ -489,24 +496,11 @@ def zero_action_return(
             "reference needs the do-nothing action to be admissible."
         )
     act_dim = low.shape[0]
-    ep = run_episodes(
-        lambda obs: torch.zeros(obs.shape[0], act_dim, dtype=torch.float64),
-        env_id,
-        episodes,
-        base,
-        num_envs=1,
-    )
-    return {
-        "env_id": env_id,
-        "split": split,
-        "policy": "zero",
-        "return_mean": float(ep.returns.mean()),
-        "return_std": float(ep.returns.std()),
-        "length_mean": float(ep.lengths.mean()),
-        "returns": [float(r) for r in ep.returns],
-        "episodes": int(episodes),
-        "reset_seeds": [base + k for k in range(int(episodes))],
-    }
+
+    def zero(obs: torch.Tensor) -> torch.Tensor:
+        return torch.zeros(obs.shape[0], act_dim, dtype=torch.float64)
+
+    return _reference_record(zero, env_id, episodes, split, "zero")
 
 
 def gain_over_reference(
