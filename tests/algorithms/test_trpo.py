@@ -334,3 +334,51 @@ def test_expert_model_selection_never_reaches_an_evaluation_split(tmp_path, monk
         assert err.count("\n") == 1 and "iterations 1001 with eval_episodes 10 would choose policy.pt" in err
         assert not out.exists()  # refused before anything was written
     assert seen == []  # and before any evaluation
+
+
+def test_common_selection_resets_score_every_iterate_on_the_same_episodes(tmp_path, monkeypatch, tiny_trpo):
+    """``eval_resets="common"`` scores every evaluated iterate on the resets 10⁶ + k (the default gives
+    iteration ``it`` its own, 10⁶ + 1000·it + k); the training is bitwise the same under both (the
+    evaluation has its own environment), policy.pt is the best-scored iterate and scores on those resets
+    what the log says, and the split check allows up to 10⁶ episodes, not one more."""
+    from dataclasses import replace
+
+    from smoothpolicy.algorithms import trpo
+
+    seen: dict[str, list[list[int]]] = {"per_iteration": [], "common": []}
+    real = trpo.evaluate_mean_action
+    key = ["per_iteration"]
+
+    def spy(policy, env_id, episodes, seed):
+        seen[key[0]].append(list(range(seed, seed + episodes)))
+        return real(policy, env_id, episodes, seed)
+
+    monkeypatch.setattr(trpo, "evaluate_mean_action", spy)
+    base = replace(tiny_trpo, iterations=3, eval_episodes=2)
+    logs = {}
+    for mode in ("per_iteration", "common"):
+        key[0] = mode
+        cfg = replace(base, eval_resets=mode)
+        assert trpo.selection_resets(cfg) == (
+            (1_000_000, 1_002_001) if mode == "per_iteration" else (1_000_000, 1_000_001)
+        )
+        logs[mode] = list(read_jsonl(train(cfg, tmp_path / mode, progress=False) / "metrics.jsonl"))
+    assert seen["per_iteration"] == [[1_000_000, 1_000_001], [1_001_000, 1_001_001], [1_002_000, 1_002_001]]
+    assert seen["common"] == [[1_000_000, 1_000_001]] * 3
+    for a, b in zip(logs["per_iteration"], logs["common"], strict=True):
+        assert a["train_return"] == b["train_return"] and a["kl"] == b["kl"]  # the same training
+    a, b = (load_policy(tmp_path / m / "policy-last.pt") for m in ("per_iteration", "common"))
+    for x, y in zip(a.state_dict().values(), b.state_dict().values(), strict=True):
+        assert torch.equal(x, y)
+    common = logs["common"]
+    best = max(common, key=lambda r: r["eval_return"])
+    kept = load_policy(tmp_path / "common" / "policy.pt")
+    assert real(kept, base.env_id, 2, 1_000_000) == best["eval_return"]
+    last = load_policy(tmp_path / "common" / "policy-last.pt")
+    assert real(last, base.env_id, 2, 1_000_000) == common[-1]["eval_return"]
+    ok = replace(base, eval_resets="common", iterations=5000, eval_episodes=1_000_000)
+    trpo.check_selection_resets(ok)  # 5000 iterations would be refused with their own resets
+    with pytest.raises(UsageError, match="reach the evaluation splits' resets .* with eval_resets 'common'"):
+        trpo.check_selection_resets(replace(ok, eval_episodes=1_000_001))
+    with pytest.raises(UsageError, match="which reach"):
+        trpo.check_selection_resets(replace(ok, eval_resets="per_iteration", eval_episodes=1))

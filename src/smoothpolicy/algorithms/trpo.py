@@ -101,6 +101,10 @@ class TRPOConfig:
         value_adam_eps: Adam's ε of the value network (1e-8 is PyTorch's own; SB3's policies use 1e-5).
         eval_every: evaluate the mean action on a separate environment every this many iterations.
         eval_episodes: episodes per evaluation (the best evaluated policy is kept as ``policy.pt``).
+        eval_resets: the resets of those evaluations: ``"per_iteration"`` gives every evaluation its own
+            (10⁶ + 1000 · iteration + k; the selection then compares iterates on different episodes),
+            ``"common"`` scores every evaluated iterate on the same ones (10⁶ + k: common random numbers, so
+            two iterates' scores differ by the policies alone).
     """
 
     env_id: str = "Hopper-v5"
@@ -132,6 +136,7 @@ class TRPOConfig:
     value_adam_eps: float = 1e-8
     eval_every: int = 5
     eval_episodes: int = 10
+    eval_resets: Literal["per_iteration", "common"] = "per_iteration"
 
     def __post_init__(self) -> None:
         check(
@@ -857,14 +862,18 @@ class TRPORecord:
 
 
 # Model selection: :func:`train_with_hooks` evaluates iteration ``it`` (from 0) on the resets
-# ``SELECTION_BASE + SELECTION_STRIDE · it + k``, k < eval_episodes, and keeps the best as ``policy.pt``. The one
+# ``SELECTION_BASE + SELECTION_STRIDE · it + k``, k < eval_episodes (``eval_resets="common"``: on
+# ``SELECTION_BASE + k`` whatever the iteration), and keeps the best as ``policy.pt``. The one
 # statement of that rule (TRPO experts and GAIL/SPaCIL share the loop, so they share it): those resets must stay
 # below the evaluation splits' (smoothpolicy.evaluation.splits: test from 2·10⁶, val from 3·10⁶).
 SELECTION_BASE, SELECTION_STRIDE = 10**6, 1000
 
 
-def selection_seed(iteration: int) -> int:
-    """The reset seed of the first episode of the model selection's evaluation after ``iteration`` (from 0)."""
+def selection_seed(iteration: int, resets: str = "per_iteration") -> int:
+    """The reset seed of the first episode of the model selection's evaluation after ``iteration`` (from 0),
+    under ``TRPOConfig.eval_resets`` = ``resets`` (``"common"``: the same for every iteration)."""
+    if resets == "common":
+        return SELECTION_BASE
     return SELECTION_BASE + SELECTION_STRIDE * int(iteration)
 
 
@@ -872,7 +881,8 @@ def selection_resets(cfg: TRPOConfig) -> tuple[int, int]:
     """The lowest and highest reset seed the choice of ``policy.pt`` (the best evaluated iteration) uses: the
     first evaluated iteration is ``eval_every − 1`` (or the last, if earlier), the last is always evaluated."""
     first = min(cfg.eval_every, cfg.iterations) - 1
-    return selection_seed(first), selection_seed(cfg.iterations - 1) + cfg.eval_episodes - 1
+    lo = selection_seed(first, cfg.eval_resets)
+    return lo, selection_seed(cfg.iterations - 1, cfg.eval_resets) + cfg.eval_episodes - 1
 
 
 def check_selection_resets(cfg: TRPOConfig) -> None:
@@ -891,7 +901,11 @@ def check_selection_resets(cfg: TRPOConfig) -> None:
         raise UsageError(
             f"iterations {cfg.iterations} with eval_episodes {cfg.eval_episodes} would choose policy.pt on "
             f"resets up to {hi}, which reach the evaluation splits' resets (from {lowest}); accepted: "
-            f"{SELECTION_STRIDE} × (iterations − 1) + eval_episodes ≤ {lowest - SELECTION_BASE}."
+            + (
+                f"eval_episodes ≤ {lowest - SELECTION_BASE} with eval_resets 'common'."
+                if cfg.eval_resets == "common"
+                else f"{SELECTION_STRIDE} × (iterations − 1) + eval_episodes ≤ {lowest - SELECTION_BASE}."
+            )
         )
 
 
@@ -1052,7 +1066,9 @@ def train_with_hooks(
             env_steps += batch.size
             eval_return = math.nan
             if (it + 1) % cfg.eval_every == 0 or it + 1 == cfg.iterations:
-                eval_return = evaluate_mean_action(policy, cfg.env_id, cfg.eval_episodes, selection_seed(it))
+                eval_return = evaluate_mean_action(
+                    policy, cfg.env_id, cfg.eval_episodes, selection_seed(it, cfg.eval_resets)
+                )
                 if eval_return > best_eval:
                     best_eval = eval_return
                     save_policy(policy, run.policy_file())
