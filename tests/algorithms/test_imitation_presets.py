@@ -1,7 +1,8 @@
 """TRPO and GAIL/SPaCIL presets are named, frozen config instances (issue 14 item 2), not dicts merged into a
 default: every environment × preset resolves field for field, types included, to what the dict-merge presets
 gave (``oracles/imitation_presets.json``, written by ``oracles/make_imitation_presets.py`` from main at
-afa586b, before the change), and the tables cannot be changed behind a caller's back."""
+afa586b, before the change; fields added since are edited in at their default, the behaviour before them:
+``eval_resets``), and the tables cannot be changed behind a caller's back."""
 
 from __future__ import annotations
 
