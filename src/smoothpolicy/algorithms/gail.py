@@ -168,15 +168,23 @@ def _spacil(trpo: TRPOConfig, lambdas: Mapping[str, float]) -> GAILConfig:
 PAPER: MappingProxyType[str, GAILConfig] = MappingProxyType(
     {family: _spacil(TRPO_PAPER[family], table3(family)) for family in (*TABLE3, OTHER_ENVS)}
 )
-# quick: TRPO quick (batch 5000, γ 0.99) for 100 iterations (Reacher 200, the paper's Reacher budget: 60 did
-# not learn it; docs/TUNING.md, "GAIL's Reacher budget, a choice on four seeds") with 5 evaluation episodes, λ
-# of QUICK_LAMBDAS where given (Hopper) else Table 3; a Hopper run (500k environment steps) took 5–8 minutes
-# and a Reacher run (1M steps) 9-17 minutes on a shared 2-core machine with one torch thread, final evaluation
-# included.
+# quick: TRPO quick (batch 5000, γ 0.99) for 100 iterations with the best of 5 evaluation episodes every 5
+# iterations kept, λ of QUICK_LAMBDAS where given (Hopper) else Table 3. Reacher: the paper's 200 iterations
+# (60 did not learn it) and the paper's selection, every iteration × 20 episodes (on Reacher 20 episodes are
+# 1000 steps: quick's saving does not apply), on common resets (every iterate scored on the same episodes);
+# each chosen on the unreported seeds 10–13 by a registered rule (docs/TUNING.md: "GAIL's Reacher budget, a
+# choice on four seeds", "GAIL's model selection on Reacher", "… on common resets, Reacher"). A Hopper run
+# (500k environment steps) took 5–8 minutes and a Reacher run (1M steps) 11–17 minutes on a shared 2-core
+# machine with one torch thread, final evaluation included.
+QUICK_SELECTION = {"Reacher": {"eval_every": 1, "eval_episodes": 20, "eval_resets": "common"}}
 QUICK: MappingProxyType[str, GAILConfig] = MappingProxyType(
     {
         family: _spacil(
-            replace(TRPO_QUICK[family], iterations=200 if family == "Reacher" else 100, eval_episodes=5),
+            replace(
+                TRPO_QUICK[family],
+                iterations=200 if family == "Reacher" else 100,
+                **QUICK_SELECTION.get(family, {"eval_episodes": 5}),
+            ),
             QUICK_LAMBDAS.get(family, table3(family)),
         )
         for family in (*TABLE3, OTHER_ENVS)
