@@ -19,28 +19,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 from pathlib import Path
 
-import numpy as np
+from screening import not_worse, paired_returns, same_training, selection_run, val_record
 
-from smoothpolicy.evaluation.stats import paired_difference
 from smoothpolicy.runio import atomic_write_bytes, atomic_write_json
 
 SEEDS = (10, 11, 12, 13)
 PER_ITERATION = Path("docs/tuning/gail-reacher-selection")
 MAX_LOWER = 3
-
-
-def _val(f: Path, seed: int) -> dict:
-    rec = json.loads(f.read_text())
-    if rec.get("split") != "val" or int(rec.get("seed", -1)) != seed or int(rec.get("iterations", -1)) != 200:
-        raise SystemExit(f"{f}: not a val evaluation of a 200-iteration run of seed {seed}")
-    return rec
-
-
-def _metrics(run: Path) -> list[dict]:
-    return [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
 
 
 def _kept(evals: list[list[float]]) -> tuple[int, float]:
@@ -59,26 +46,18 @@ def main() -> None:
     rows, a_all, b_all, same, selection = [], [], [], {}, {}
     for s in SEEDS:
         run = args.runs / f"reacher-gail-crn20-seed{s}"
-        f = run / "eval-val-final.json"
-        if not f.is_file():
+        if not (run / "eval-val-final.json").is_file():
             continue
-        common = _val(f, s)
-        per_it = _val(PER_ITERATION / f"reacher-gail-sel20-seed{s}.json", s)
+        common, m, evals = selection_run(run, s, args.out)
+        per_it = val_record(PER_ITERATION / f"reacher-gail-sel20-seed{s}.json", s)
         if common["selection_resets"] != [1_000_000, 1_000_019]:
-            raise SystemExit(f"{f}: not chosen on the common resets 10⁶ … 10⁶ + 19")
-        if common["reset_seeds"] != per_it["reset_seeds"]:
-            raise SystemExit(f"seed {s}: different val resets")
-        shutil.copyfile(f, args.out / f"{run.name}.json")
-        shutil.copyfile(run / "config.json", args.out / f"{run.name}-config.json")
-        m = _metrics(run)
-        evals = [[int(x["iteration"]), float(x["eval_return"])] for x in m if np.isfinite(x["eval_return"])]
+            raise SystemExit(f"{run}: not chosen on the common resets 10⁶ … 10⁶ + 19")
         kept_c, score_c = _kept(evals)
         kept_p, score_p = _kept(per_iteration_selection[f"sel20-seed{s}"]["selection_evaluations"])
         selection[f"crn20-seed{s}"] = {"selection_evaluations": evals, "kept_iteration": kept_c}
-        prun = args.runs / f"reacher-gail-sel20-seed{s}"
-        if (prun / "metrics.jsonl").is_file():
-            same[s] = bool([x["train_return"] for x in _metrics(prun)] == [x["train_return"] for x in m])
-        ra, rb = np.asarray(common["returns"], float), np.asarray(per_it["returns"], float)
+        if (same_s := same_training(args.runs / f"reacher-gail-sel20-seed{s}", m)) is not None:
+            same[s] = same_s
+        ra, rb = paired_returns(common, per_it, s)
         a_all.append(ra)
         b_all.append(rb)
         rows.append(
@@ -95,29 +74,18 @@ def main() -> None:
                 "J_common": common["J"],
             }
         )
-    if not rows:
-        raise SystemExit("no finished run")
-    # "task_error_mean" is the helper's name for a plain mean statistic; the sign is ours (higher is better)
-    d = paired_difference(np.concatenate(a_all), np.concatenate(b_all), "task_error_mean")
-    lo, hi = d["ci95"]
-    lower = sum(r["difference"] < 0 for r in rows)
-    complete = [r["seed"] for r in rows] == list(SEEDS)
-    worse = (hi is not None and hi < 0) or lower >= MAX_LOWER
-    choice = "common" if complete and not worse else "per_iteration"
-    why = (
-        f"common − per-iteration pooled {d['difference']:+.2f} [{lo:+.2f}, {hi:+.2f}] (worse only if wholly "
-        f"below 0); lower on {lower} of {len(rows)} seeds (worse if >= {MAX_LOWER})"
-        + ("" if complete else f"; seeds {[r['seed'] for r in rows]}, not the registered {list(SEEDS)}")
+    summary = not_worse(
+        rows,
+        a_all,
+        b_all,
+        seeds=SEEDS,
+        max_lower=MAX_LOWER,
+        new="common",
+        old="per_iteration",
+        label="common − per-iteration",
     )
-    summary = {
-        "per_seed": rows,
-        "pooled_difference": d["difference"],
-        "pooled_ci95": [lo, hi],
-        "lower_on": lower,
-        "same_training": same,
-        "choice": choice,
-        "why": why,
-    }
+    summary["same_training"] = same
+    choice, why = summary["choice"], summary["why"]
     atomic_write_json(args.out / "summary.json", summary)
     atomic_write_json(args.out / "selection.json", selection)
     lines = [

@@ -16,29 +16,15 @@ where the quick run's metrics are here (``<runs>/reacher-gail-200it-seed<S>/metr
 from __future__ import annotations
 
 import argparse
-import json
-import shutil
 from pathlib import Path
 
-import numpy as np
+from screening import not_worse, paired_returns, same_training, selection_run, val_record
 
-from smoothpolicy.evaluation.stats import paired_difference
 from smoothpolicy.runio import atomic_write_bytes, atomic_write_json
 
 SEEDS = (10, 11, 12, 13)
 QUICK = Path("docs/tuning/gail-reacher-budget")
 MAX_LOWER = 3
-
-
-def _val(f: Path, seed: int) -> dict:
-    rec = json.loads(f.read_text())
-    if rec.get("split") != "val" or int(rec.get("seed", -1)) != seed or int(rec.get("iterations", -1)) != 200:
-        raise SystemExit(f"{f}: not a val evaluation of a 200-iteration run of seed {seed}")
-    return rec
-
-
-def _metrics(run: Path) -> list[dict]:
-    return [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
 
 
 def main() -> None:
@@ -50,24 +36,15 @@ def main() -> None:
     rows, a_all, b_all, same, selection = [], [], [], {}, {}
     for s in SEEDS:
         run = args.runs / f"reacher-gail-sel20-seed{s}"
-        f = run / "eval-val-final.json"
-        if not f.is_file():
+        if not (run / "eval-val-final.json").is_file():
             continue
-        paper = _val(f, s)
-        quick = _val(QUICK / f"reacher-gail-200it-seed{s}.json", s)
-        shutil.copyfile(f, args.out / f"{run.name}.json")
-        shutil.copyfile(run / "config.json", args.out / f"{run.name}-config.json")
-        m = _metrics(run)
-        evals = [[int(x["iteration"]), float(x["eval_return"])] for x in m if np.isfinite(x["eval_return"])]
+        paper, m, evals = selection_run(run, s, args.out)
+        quick = val_record(QUICK / f"reacher-gail-200it-seed{s}.json", s)
         best = max(evals, key=lambda e: e[1])
         selection[f"sel20-seed{s}"] = {"selection_evaluations": evals, "kept_iteration": best[0]}
-        qrun = args.runs / f"reacher-gail-200it-seed{s}"
-        if (qrun / "metrics.jsonl").is_file():
-            qa = [x["train_return"] for x in _metrics(qrun)]
-            same[s] = bool(qa == [x["train_return"] for x in m])
-        if paper["reset_seeds"] != quick["reset_seeds"]:
-            raise SystemExit(f"seed {s}: different val resets")
-        ra, rb = np.asarray(paper["returns"], float), np.asarray(quick["returns"], float)
+        if (same_s := same_training(args.runs / f"reacher-gail-200it-seed{s}", m)) is not None:
+            same[s] = same_s
+        ra, rb = paired_returns(paper, quick, s)
         a_all.append(ra)
         b_all.append(rb)
         rows.append(
@@ -81,29 +58,11 @@ def main() -> None:
                 "kept_iteration_paper": best[0],
             }
         )
-    if not rows:
-        raise SystemExit("no finished run")
-    # "task_error_mean" is the helper's name for a plain mean statistic; the sign is ours (higher is better)
-    d = paired_difference(np.concatenate(a_all), np.concatenate(b_all), "task_error_mean")
-    lo, hi = d["ci95"]
-    lower = sum(r["difference"] < 0 for r in rows)
-    complete = [r["seed"] for r in rows] == list(SEEDS)
-    worse = (hi is not None and hi < 0) or lower >= MAX_LOWER
-    choice = "paper" if complete and not worse else "quick"
-    why = (
-        f"paper − quick pooled {d['difference']:+.2f} [{lo:+.2f}, {hi:+.2f}] (worse only if wholly below 0); "
-        f"lower on {lower} of {len(rows)} seeds (worse if >= {MAX_LOWER})"
-        + ("" if complete else f"; seeds {[r['seed'] for r in rows]}, not the registered {list(SEEDS)}")
+    summary = not_worse(
+        rows, a_all, b_all, seeds=SEEDS, max_lower=MAX_LOWER, new="paper", old="quick", label="paper − quick"
     )
-    summary = {
-        "per_seed": rows,
-        "pooled_difference": d["difference"],
-        "pooled_ci95": [lo, hi],
-        "lower_on": lower,
-        "same_training": same,
-        "choice": choice,
-        "why": why,
-    }
+    summary["same_training"] = same
+    choice, why = summary["choice"], summary["why"]
     atomic_write_json(args.out / "summary.json", summary)
     atomic_write_json(args.out / "selection.json", selection)
     lines = [
