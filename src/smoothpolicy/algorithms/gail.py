@@ -174,7 +174,7 @@ PAPER: MappingProxyType[str, GAILConfig] = MappingProxyType(
 # 1000 steps: quick's saving does not apply), on common resets (every iterate scored on the same episodes);
 # each chosen on the unreported seeds 10–13 by a registered rule (docs/TUNING.md: "GAIL's Reacher budget, a
 # choice on four seeds", "GAIL's model selection on Reacher", "… on common resets, Reacher"). A Hopper run
-# (500k environment steps) took 5–8 minutes and a Reacher run (1M steps) 11–17 minutes on a shared 2-core
+# (500k environment steps) took 5–8 minutes and a Reacher run (1M steps) 12–21 minutes on a shared 2-core
 # machine with one torch thread, final evaluation included.
 QUICK_SELECTION = {"Reacher": {"eval_every": 1, "eval_episodes": 20, "eval_resets": "common"}}
 QUICK: MappingProxyType[str, GAILConfig] = MappingProxyType(
