@@ -1,10 +1,12 @@
-"""The pieces the registered "not worse" screenings of docs/TUNING.md share (imported by the
-``summarize_*.py`` scripts beside this file, which Python runs with this folder on its path).
+"""The pieces the registered screenings of docs/TUNING.md share (imported by the ``summarize_*.py`` scripts
+beside this file, which Python runs with this folder on its path).
 
-Rule: the candidate ``new`` replaces ``old`` unless the 95 % percentile-bootstrap interval of the pooled
-paired difference new − old (episodes paired by seed and val reset, 10,000 resamples,
+"Not worse" (:func:`not_worse`): the candidate ``new`` replaces ``old`` unless the 95 % percentile-bootstrap
+interval of the pooled paired difference new − old (episodes paired by seed and val reset, 10,000 resamples,
 ``smoothpolicy.evaluation.stats.paired_difference``) lies wholly below 0, or ``new`` is lower on
-``max_lower`` or more seeds; with fewer seeds than registered, ``old`` stays.
+``max_lower`` or more seeds; with fewer seeds than registered, ``old`` stays. "Better" (:func:`better`): the
+candidate replaces ``old`` only if that interval lies wholly above 0 and ``new`` is higher on ``min_higher``
+or more seeds.
 """
 
 from __future__ import annotations
@@ -35,11 +37,14 @@ def metrics(run: Path) -> list[dict]:
     return [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
 
 
-def selection_run(run: Path, seed: int, out: Path) -> tuple[dict, list[dict], list[list[float]]]:
-    """``run``'s val evaluation (copied into ``out`` as ``<run>.json`` with its config as
-    ``<run>-config.json``), its metrics and its selection evaluations ``[iteration, return]``."""
+def selection_run(
+    run: Path, seed: int, out: Path, iterations: int = 200
+) -> tuple[dict, list[dict], list[list[float]]]:
+    """``run``'s val evaluation (checked to be of ``seed`` at ``iterations``; copied into ``out`` as
+    ``<run>.json`` with its config as ``<run>-config.json``), its metrics and its selection evaluations
+    ``[iteration, return]``."""
     f = run / "eval-val-final.json"
-    rec = val_record(f, seed)
+    rec = val_record(f, seed, iterations)
     shutil.copyfile(f, out / f"{run.name}.json")
     shutil.copyfile(run / "config.json", out / f"{run.name}-config.json")
     m = metrics(run)
@@ -97,5 +102,48 @@ def not_worse(
         "pooled_ci95": [lo, hi],
         "lower_on": lower,
         "choice": new if complete and not worse else old,
+        "why": why,
+    }
+
+
+def better(
+    rows: list[dict],
+    new_returns: list[np.ndarray],
+    old_returns: list[np.ndarray],
+    *,
+    seeds: tuple[int, ...],
+    min_higher: int,
+    new: object,
+    old: object,
+    label: str,
+) -> dict:
+    """The registered "better" rule: ``new`` replaces ``old`` only if it is higher on at least ``min_higher``
+    of the registered ``seeds`` (``rows``: per seed, ``seed`` and ``difference`` = new − old) **and** the 95 %
+    percentile-bootstrap interval of the pooled paired difference (episodes paired by seed and val reset,
+    10,000 resamples) lies wholly above 0; with fewer seeds than registered, ``old`` stays. ``label`` names
+    the difference in ``why`` (e.g. ``"200 − 60"``: ``"200 higher on …; pooled 200 − 60 …"``). Returns the
+    summary's fields: ``seeds``, ``per_seed``, ``pooled_difference``, ``pooled_ci95``, ``higher_on``,
+    ``choice``, ``why``."""
+    if not rows:
+        raise SystemExit("no finished run")
+    got = [r["seed"] for r in rows]
+    # "task_error_mean" is the helper's name for a plain mean statistic; the sign is ours (higher is better)
+    d = paired_difference(np.concatenate(new_returns), np.concatenate(old_returns), "task_error_mean")
+    lo, hi = d["ci95"]
+    higher = sum(r["difference"] > 0 for r in rows)
+    complete = got == list(seeds)
+    adopt = complete and higher >= min_higher and lo is not None and lo > 0
+    why = (
+        f"{label.split(' − ')[0]} higher on {higher} of {len(rows)} seeds (rule: >= {min_higher} of "
+        f"{len(seeds)}); pooled {label} {d['difference']:+.2f} [{lo:+.2f}, {hi:+.2f}] (rule: wholly above 0)"
+        + ("" if complete else f"; seeds {got}, not the registered {list(seeds)}")
+    )
+    return {
+        "seeds": got,
+        "per_seed": rows,
+        "pooled_difference": d["difference"],
+        "pooled_ci95": [lo, hi],
+        "higher_on": higher,
+        "choice": new if adopt else old,
         "why": why,
     }

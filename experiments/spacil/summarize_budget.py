@@ -21,8 +21,8 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+from screening import better
 
-from smoothpolicy.evaluation.stats import paired_difference
 from smoothpolicy.runio import atomic_write_bytes, atomic_write_json
 
 NAME = re.compile(r"^reacher-gail-(?P<it>60|200)it-seed(?P<seed>\d+)$")
@@ -102,26 +102,9 @@ def decide(recs: dict[int, dict[int, dict]]) -> dict:
         )
     if not seeds:
         return {"seeds": [], "choice": 60, "why": "no seed finished with both budgets"}
-    # "task_error_mean" is the helper's name for a plain mean statistic; the sign is ours (higher is better)
-    diff = paired_difference(np.concatenate(a_all), np.concatenate(b_all), "task_error_mean")
-    lo, hi = diff["ci95"]
-    higher = sum(p["difference"] > 0 for p in per_seed)
-    complete = seeds == list(SEEDS)
-    adopt = complete and higher >= MIN_HIGHER and lo is not None and lo > 0
-    why = (
-        f"200 higher on {higher} of {len(seeds)} seeds (rule: >= {MIN_HIGHER} of 4); pooled 200 − 60 "
-        f"{diff['difference']:+.2f} [{lo:+.2f}, {hi:+.2f}] (rule: wholly above 0)"
-        + ("" if complete else f"; seeds {seeds}, not the registered {list(SEEDS)}")
+    return better(
+        per_seed, a_all, b_all, seeds=SEEDS, min_higher=MIN_HIGHER, new=200, old=60, label="200 − 60"
     )
-    return {
-        "seeds": seeds,
-        "per_seed": per_seed,
-        "pooled_difference": diff["difference"],
-        "pooled_ci95": [lo, hi],
-        "higher_on": higher,
-        "choice": 200 if adopt else 60,
-        "why": why,
-    }
 
 
 def report(dec: dict) -> str:

@@ -1,0 +1,167 @@
+"""GAIL on Hopper, a candidate against the quick row on unreported seeds, on val (docs/TUNING.md, "GAIL's
+discriminator pace on Hopper"): applies the rule registered there.
+
+    python experiments/spacil/summarize_hopper_gail.py runs/hg --candidate disc-lr \\
+        --out docs/tuning/gail-hopper-disc-lr
+    python experiments/spacil/summarize_hopper_gail.py runs/hg --candidate iterations \\
+        --out docs/tuning/gail-hopper-iterations
+
+The reference is ``<runs>/hopper-gail-lr1e-2-seed<S>/`` (the quick row: ``disc_lr`` 0.01, 100 iterations); the
+candidate ``disc-lr`` is ``hopper-gail-lr1e-3-seed<S>/`` (``disc_lr`` 0.001), ``iterations`` is
+``hopper-gail-200it-seed<S>/`` (200 iterations). Each run's val evaluation, config and selection evaluations
+are copied into ``--out``. Rule (``screening.better``): the candidate is adopted only if its val return is
+higher on at least 3 of the seeds 10–13 and the 95 % percentile-bootstrap interval of the pooled paired
+difference candidate − reference (episodes paired by seed and val reset, 10,000 resamples) lies wholly above
+0. J and the normalized score (R_expert: ``<runs>/hopper-expert/eval-val-perturb.json`` at noise 0; R_random:
+``random_policy_return`` on val, cached in ``--out``/references.json) are reported, not used.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+from screening import better, paired_returns, same_training, selection_run
+
+from smoothpolicy.evaluation.gym import normalized_score, random_policy_return
+from smoothpolicy.evaluation.stats import bootstrap_ci
+from smoothpolicy.runio import atomic_write_bytes, atomic_write_json
+
+ENV = "Hopper-v5"
+SEEDS = (10, 11, 12, 13)
+MIN_HIGHER = 3
+REFERENCE = ("lr1e-2", 100, "disc_lr 0.01, 100 iterations")
+CANDIDATES = {
+    "disc-lr": ("lr1e-3", 100, "disc_lr 0.001, 100 iterations"),
+    "iterations": ("200it", 200, "disc_lr 0.01, 200 iterations"),
+}
+
+
+def references(runs: Path, out: Path) -> dict:
+    """R_expert and R_random on val (computed once, then read from ``out/references.json``)."""
+    f = out / "references.json"
+    if f.is_file():
+        return json.loads(f.read_text())
+    perturb = json.loads((runs / "hopper-expert" / "eval-val-perturb.json").read_text())
+    if perturb.get("split") != "val":
+        raise SystemExit(f"{runs}/hopper-expert/eval-val-perturb.json is not on val")
+    row = next(r for r in perturb["rows"] if r["noise_std"] == 0.0)
+    rand = random_policy_return(ENV, split="val")
+    refs = {
+        "expert_return": row["return_mean"],
+        "expert_length": row["length_mean"],
+        "random_return": rand["return_mean"],
+        "random_length": rand["length_mean"],
+        "random_action_seed": rand["action_seed"],
+        "episodes": rand["episodes"],
+    }
+    atomic_write_json(f, refs)
+    return refs
+
+
+def _mean_ci(values: list[float]) -> str:
+    lo, hi = bootstrap_ci(values, "task_error_mean")  # a plain mean; the sign is ours
+    return f"{np.mean(values):.3f} [{lo:.3f}, {hi:.3f}]"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", type=Path, help="folder of the runs (hopper-gail-<arm>-seed<S>/, hopper-expert/)")
+    ap.add_argument("--candidate", choices=sorted(CANDIDATES), required=True)
+    ap.add_argument("--out", type=Path, required=True)
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    args.out.mkdir(parents=True, exist_ok=True)
+    refs = references(args.runs, args.out)
+    e, r = refs["expert_return"], refs["random_return"]
+    new_arm, new_it, new_name = CANDIDATES[args.candidate]
+    old_arm, old_it, old_name = REFERENCE
+    rows, a_all, b_all, selection, same = [], [], [], {}, {}
+    for s in SEEDS:
+        new_run = args.runs / f"hopper-gail-{new_arm}-seed{s}"
+        old_run = args.runs / f"hopper-gail-{old_arm}-seed{s}"
+        if not ((new_run / "eval-val-final.json").is_file() and (old_run / "eval-val-final.json").is_file()):
+            continue
+        new, m_new, ev_new = selection_run(new_run, s, args.out, new_it)
+        old, m_old, ev_old = selection_run(old_run, s, args.out, old_it)
+        selection[f"{new_arm}-seed{s}"] = ev_new
+        selection[f"{old_arm}-seed{s}"] = ev_old
+        if args.candidate == "iterations":  # the first 100 iterations are the reference's training
+            same[s] = [x["train_return"] for x in m_new[:old_it]] == [x["train_return"] for x in m_old]
+        elif (other := same_training(old_run, m_new)) is not None:
+            same[s] = other  # expected False: the discriminator's pace changes the rewards
+        ra, rb = paired_returns(new, old, s)
+        a_all.append(ra)
+        b_all.append(rb)
+        best_new, best_old = max(ev_new, key=lambda x: x[1]), max(ev_old, key=lambda x: x[1])
+        rows.append(
+            {
+                "seed": s,
+                "return_old": float(rb.mean()),
+                "return_new": float(ra.mean()),
+                "difference": float((ra - rb).mean()),
+                "score_old": normalized_score(float(rb.mean()), e, r),
+                "score_new": normalized_score(float(ra.mean()), e, r),
+                "length_old": old["length_mean"],
+                "length_new": new["length_mean"],
+                "kept_iteration_old": int(best_old[0]),
+                "kept_iteration_new": int(best_new[0]),
+                "last_selection_old": ev_old[-1][1],
+                "last_selection_new": ev_new[-1][1],
+                "J_old": old["J"],
+                "J_new": new["J"],
+            }
+        )
+    summary = better(
+        rows,
+        a_all,
+        b_all,
+        seeds=SEEDS,
+        min_higher=MIN_HIGHER,
+        new=new_name,
+        old=old_name,
+        label=f"{new_arm} − {old_arm}",
+    )
+    summary["references"] = refs
+    summary["same_training_first_iterations"] = same
+    atomic_write_json(args.out / "summary.json", summary)
+    atomic_write_json(args.out / "selection.json", selection)
+    scores = [(p["score_old"], p["score_new"]) for p in rows]
+    lines = [
+        f"# GAIL on Hopper: {new_name} against {old_name}, seeds 10–13, val",
+        "",
+        f"`python experiments/spacil/summarize_hopper_gail.py runs/hg --candidate {args.candidate} --out "
+        f'{args.out}`; the rule of docs/TUNING.md ("GAIL\'s discriminator pace on Hopper"). Val return over 100 '
+        f"episodes (mean length in parentheses); the difference paired by val reset; score = (R − R_random) / "
+        f"(R_expert − R_random) with R_expert {e:.2f} (the expert on the same 100 val resets) and R_random "
+        f"{r:.2f} (uniform actions, val); kept = the iteration policy.pt holds; last = the last selection "
+        "evaluation (5 episodes).",
+        "",
+        f"| seed | {old_arm}: return (length), score | {new_arm}: return (length), score | {new_arm} − {old_arm} "
+        f"| kept / last {old_arm} | kept / last {new_arm} | J {old_arm} / {new_arm} |",
+        "|---|---|---|---|---|---|---|",
+        *(
+            f"| {p['seed']} | {p['return_old']:.1f} ({p['length_old']:.0f}), {p['score_old']:.3f} "
+            f"| {p['return_new']:.1f} ({p['length_new']:.0f}), {p['score_new']:.3f} | {p['difference']:+.1f} "
+            f"| {p['kept_iteration_old']} / {p['last_selection_old']:.0f} "
+            f"| {p['kept_iteration_new']} / {p['last_selection_new']:.0f} | {p['J_old']:.3g} / {p['J_new']:.3g} |"
+            for p in rows
+        ),
+        "",
+        f"Mean score over the seeds [95 % percentile-bootstrap interval over the {len(rows)} seeds]: "
+        f"{old_arm} {_mean_ci([a for a, _ in scores])}, {new_arm} {_mean_ci([b for _, b in scores])} "
+        "(reported, not used).",
+        f"Training returns equal over the shared iterations: {same}.",
+        "",
+        f"**Choice: {summary['choice']}** ({summary['why']}).",
+        "",
+    ]
+    atomic_write_bytes(args.out / "report.md", "\n".join(lines).encode())
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
