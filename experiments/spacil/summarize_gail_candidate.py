@@ -1,19 +1,23 @@
-"""GAIL on Hopper, a candidate against the quick row on unreported seeds, on val (docs/TUNING.md, "GAIL's
-discriminator pace on Hopper"): applies the rule registered there.
+"""GAIL, a registered candidate against the quick row on unreported seeds, on val (docs/TUNING.md, "GAIL's
+discriminator pace on Hopper" and "… on Reacher"): applies the rule registered there.
 
-    python experiments/spacil/summarize_hopper_gail.py runs/hg --candidate disc-lr \\
+    python experiments/spacil/summarize_gail_candidate.py runs/hg --candidate disc-lr \\
         --out docs/tuning/gail-hopper-disc-lr
-    python experiments/spacil/summarize_hopper_gail.py runs/hg --candidate iterations \\
+    python experiments/spacil/summarize_gail_candidate.py runs/hg --candidate iterations \\
         --out docs/tuning/gail-hopper-iterations
+    python experiments/spacil/summarize_gail_candidate.py runs/gen --candidate reacher-disc-lr \\
+        --out docs/tuning/gail-reacher-disc-lr
 
-The reference is ``<runs>/hopper-gail-lr1e-2-seed<S>/`` (the quick row: ``disc_lr`` 0.01, 100 iterations); the
-candidate ``disc-lr`` is ``hopper-gail-lr1e-3-seed<S>/`` (``disc_lr`` 0.001), ``iterations`` is
-``hopper-gail-200it-seed<S>/`` (200 iterations). Each run's val evaluation, config and selection evaluations
-are copied into ``--out``. Rule (``screening.better``): the candidate is adopted only if its val return is
-higher on at least 3 of the seeds 10–13 and the 95 % percentile-bootstrap interval of the pooled paired
-difference candidate − reference (episodes paired by seed and val reset, 10,000 resamples) lies wholly above
-0. J and the normalized score (R_expert: ``<runs>/hopper-expert/eval-val-perturb.json`` at noise 0; R_random:
-``random_policy_return`` on val, cached in ``--out``/references.json) are reported, not used.
+Candidates (:data:`CANDIDATES`; run folders ``<runs>/<arm>-seed<S>/``): ``disc-lr``, Hopper, ``disc_lr`` 0.001
+(``hopper-gail-lr1e-3``) against the quick row (``disc_lr`` 0.01, 100 iterations: ``hopper-gail-lr1e-2``);
+``iterations``, Hopper, 200 iterations (``hopper-gail-200it``) against the same reference; ``reacher-disc-lr``,
+Reacher, ``disc_lr`` 0.001 (``reacher-gail-crn20-lr1e-3``) against the quick row (``reacher-gail-crn20``: 200
+iterations, every iteration × 20 episodes on common resets). Each run's val evaluation, config and selection
+evaluations are copied into ``--out``. Rule (``screening.better``): the candidate is adopted only if its val
+return is higher on at least 3 of the seeds 10–13 and the 95 % percentile-bootstrap interval of the pooled
+paired difference candidate − reference (episodes paired by seed and val reset, 10,000 resamples) lies wholly
+above 0. J and the normalized score (R_expert: ``<runs>/<env>-expert/eval-val-perturb.json`` at noise 0;
+R_random: ``random_policy_return`` on val; both cached in ``--out``/references.json) are reported, not used.
 """
 
 from __future__ import annotations
@@ -30,26 +34,43 @@ from smoothpolicy.evaluation.gym import normalized_score, random_policy_return
 from smoothpolicy.evaluation.stats import bootstrap_ci
 from smoothpolicy.runio import atomic_write_bytes, atomic_write_json
 
-ENV = "Hopper-v5"
 SEEDS = (10, 11, 12, 13)
 MIN_HIGHER = 3
-REFERENCE = ("lr1e-2", 100, "disc_lr 0.01, 100 iterations")
+# candidate: (environment, TUNING section, (reference arm, iterations, name), (candidate arm, iterations, name))
+HOPPER_REF = ("hopper-gail-lr1e-2", 100, "disc_lr 0.01, 100 iterations")
 CANDIDATES = {
-    "disc-lr": ("lr1e-3", 100, "disc_lr 0.001, 100 iterations"),
-    "iterations": ("200it", 200, "disc_lr 0.01, 200 iterations"),
+    "disc-lr": (
+        "Hopper-v5",
+        "GAIL's discriminator pace on Hopper",
+        HOPPER_REF,
+        ("hopper-gail-lr1e-3", 100, "disc_lr 0.001, 100 iterations"),
+    ),
+    "iterations": (
+        "Hopper-v5",
+        "GAIL's discriminator pace on Hopper",
+        HOPPER_REF,
+        ("hopper-gail-200it", 200, "disc_lr 0.01, 200 iterations"),
+    ),
+    "reacher-disc-lr": (
+        "Reacher-v5",
+        "GAIL's discriminator pace on Reacher",
+        ("reacher-gail-crn20", 200, "disc_lr 0.01"),
+        ("reacher-gail-crn20-lr1e-3", 200, "disc_lr 0.001"),
+    ),
 }
 
 
-def references(runs: Path, out: Path) -> dict:
+def references(runs: Path, out: Path, env: str) -> dict:
     """R_expert and R_random on val (computed once, then read from ``out/references.json``)."""
     f = out / "references.json"
     if f.is_file():
         return json.loads(f.read_text())
-    perturb = json.loads((runs / "hopper-expert" / "eval-val-perturb.json").read_text())
-    if perturb.get("split") != "val":
-        raise SystemExit(f"{runs}/hopper-expert/eval-val-perturb.json is not on val")
+    expert = runs / f"{env.split('-')[0].lower()}-expert" / "eval-val-perturb.json"
+    perturb = json.loads(expert.read_text())
+    if perturb.get("split") != "val" or perturb.get("env_id") != env:
+        raise SystemExit(f"{expert} is not a val evaluation of {env}")
     row = next(r for r in perturb["rows"] if r["noise_std"] == 0.0)
-    rand = random_policy_return(ENV, split="val")
+    rand = random_policy_return(env, split="val")
     refs = {
         "expert_return": row["return_mean"],
         "expert_length": row["length_mean"],
@@ -69,26 +90,26 @@ def _mean_ci(values: list[float]) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("runs", type=Path, help="folder of the runs (hopper-gail-<arm>-seed<S>/, hopper-expert/)")
+    ap.add_argument("runs", type=Path, help="folder of the runs (<arm>-seed<S>/, <env>-expert/)")
     ap.add_argument("--candidate", choices=sorted(CANDIDATES), required=True)
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     torch.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
-    refs = references(args.runs, args.out)
+    env, section, (old_arm, old_it, old_name), (new_arm, new_it, new_name) = CANDIDATES[args.candidate]
+    refs = references(args.runs, args.out, env)
+    old_label, new_label = old_arm.split("-gail-")[1], new_arm.split("-gail-")[1]
     e, r = refs["expert_return"], refs["random_return"]
-    new_arm, new_it, new_name = CANDIDATES[args.candidate]
-    old_arm, old_it, old_name = REFERENCE
     rows, a_all, b_all, selection, same = [], [], [], {}, {}
     for s in SEEDS:
-        new_run = args.runs / f"hopper-gail-{new_arm}-seed{s}"
-        old_run = args.runs / f"hopper-gail-{old_arm}-seed{s}"
+        new_run = args.runs / f"{new_arm}-seed{s}"
+        old_run = args.runs / f"{old_arm}-seed{s}"
         if not ((new_run / "eval-val-final.json").is_file() and (old_run / "eval-val-final.json").is_file()):
             continue
         new, m_new, ev_new = selection_run(new_run, s, args.out, new_it)
         old, m_old, ev_old = selection_run(old_run, s, args.out, old_it)
-        selection[f"{new_arm}-seed{s}"] = ev_new
-        selection[f"{old_arm}-seed{s}"] = ev_old
+        selection[f"{new_label}-seed{s}"] = ev_new
+        selection[f"{old_label}-seed{s}"] = ev_old
         if args.candidate == "iterations":  # the first 100 iterations are the reference's training
             same[s] = [x["train_return"] for x in m_new[:old_it]] == [x["train_return"] for x in m_old]
         elif (other := same_training(old_run, m_new)) is not None:
@@ -123,7 +144,7 @@ def main() -> None:
         min_higher=MIN_HIGHER,
         new=new_name,
         old=old_name,
-        label=f"{new_arm} − {old_arm}",
+        label=f"{new_label} − {old_label}",
     )
     summary["references"] = refs
     summary["same_training_first_iterations"] = same
@@ -131,17 +152,17 @@ def main() -> None:
     atomic_write_json(args.out / "selection.json", selection)
     scores = [(p["score_old"], p["score_new"]) for p in rows]
     lines = [
-        f"# GAIL on Hopper: {new_name} against {old_name}, seeds 10–13, val",
+        f"# GAIL on {env}: {new_name} against {old_name}, seeds 10–13, val",
         "",
-        f"`python experiments/spacil/summarize_hopper_gail.py runs/hg --candidate {args.candidate} --out "
-        f'{args.out}`; the rule of docs/TUNING.md ("GAIL\'s discriminator pace on Hopper"). Val return over 100 '
+        f"`python experiments/spacil/summarize_gail_candidate.py {args.runs} --candidate {args.candidate} "
+        f'--out {args.out}`; the rule of docs/TUNING.md ("{section}"). Val return over 100 '
         f"episodes (mean length in parentheses); the difference paired by val reset; score = (R − R_random) / "
         f"(R_expert − R_random) with R_expert {e:.2f} (the expert on the same 100 val resets) and R_random "
         f"{r:.2f} (uniform actions, val); kept = the iteration policy.pt holds; last = the last selection "
-        "evaluation (5 episodes).",
+        "evaluation (the row's selection episodes).",
         "",
-        f"| seed | {old_arm}: return (length), score | {new_arm}: return (length), score | {new_arm} − {old_arm} "
-        f"| kept / last {old_arm} | kept / last {new_arm} | J {old_arm} / {new_arm} |",
+        f"| seed | {old_label}: return (length), score | {new_label}: return (length), score | {new_label} − {old_label} "
+        f"| kept / last {old_label} | kept / last {new_label} | J {old_label} / {new_label} |",
         "|---|---|---|---|---|---|---|",
         *(
             f"| {p['seed']} | {p['return_old']:.1f} ({p['length_old']:.0f}), {p['score_old']:.3f} "
@@ -152,7 +173,7 @@ def main() -> None:
         ),
         "",
         f"Mean score over the seeds [95 % percentile-bootstrap interval over the {len(rows)} seeds]: "
-        f"{old_arm} {_mean_ci([a for a, _ in scores])}, {new_arm} {_mean_ci([b for _, b in scores])} "
+        f"{old_label} {_mean_ci([a for a, _ in scores])}, {new_label} {_mean_ci([b for _, b in scores])} "
         "(reported, not used).",
         f"Training returns equal over the shared iterations: {same}.",
         "",
