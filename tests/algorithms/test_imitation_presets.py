@@ -2,7 +2,9 @@
 default: every environment × preset resolves field for field, types included, to what the dict-merge presets
 gave (``oracles/imitation_presets.json``, written by ``oracles/make_imitation_presets.py`` from main at
 afa586b, before the change; fields added since are edited in at their default, the behaviour before them:
-``eval_resets``), and the tables cannot be changed behind a caller's back."""
+``eval_resets``; values a registered choice of docs/TUNING.md changed since are edited to the new value: the
+quick Reacher rows' iterations and selection, the quick Hopper rows' iterations), and the tables cannot be
+changed behind a caller's back."""
 
 from __future__ import annotations
 
@@ -44,7 +46,7 @@ def test_the_oracle_covers_every_preset_environment_and_algorithm():
 
 def test_the_leaves_record_types():
     row = ORACLE["spacil/quick/Hopper-v5"]
-    assert row["lambda1"] == ["float", 1000.0] and row["trpo.iterations"] == ["int", 100]
+    assert row["lambda1"] == ["float", 1000.0] and row["trpo.iterations"] == ["int", 200]
     assert row["trpo.policy_hidden"] == ["tuple", [400, 300]] and row["trpo.normalize_obs"] == ["bool", True]
 
 

@@ -169,20 +169,23 @@ PAPER: MappingProxyType[str, GAILConfig] = MappingProxyType(
     {family: _spacil(TRPO_PAPER[family], table3(family)) for family in (*TABLE3, OTHER_ENVS)}
 )
 # quick: TRPO quick (batch 5000, γ 0.99) for 100 iterations with the best of 5 evaluation episodes every 5
-# iterations kept, λ of QUICK_LAMBDAS where given (Hopper) else Table 3. Reacher: the paper's 200 iterations
-# (60 did not learn it) and the paper's selection, every iteration × 20 episodes (on Reacher 20 episodes are
-# 1000 steps: quick's saving does not apply), on common resets (every iterate scored on the same episodes);
-# each chosen on the unreported seeds 10–13 by a registered rule (docs/TUNING.md: "GAIL's Reacher budget, a
-# choice on four seeds", "GAIL's model selection on Reacher", "… on common resets, Reacher"). A Hopper run
-# (500k environment steps) took 5–8 minutes and a Reacher run (1M steps) 12–21 minutes on a shared 2-core
-# machine with one torch thread, final evaluation included.
+# iterations kept, λ of QUICK_LAMBDAS where given (Hopper) else Table 3. Reacher and Hopper: 200 iterations
+# (Reacher's is the paper's; at 60 Reacher was not learned, at 100 GAIL's Hopper training reached a good policy
+# and lost it on half the seeds). Reacher also selects as the paper does, every iteration × 20 episodes (on
+# Reacher 20 episodes are 1000 steps: quick's saving does not apply), on common resets (every iterate scored on
+# the same episodes). Each chosen on the unreported seeds 10–13 by a registered rule (docs/TUNING.md: "GAIL's
+# Reacher budget, a choice on four seeds", "GAIL's model selection on Reacher", "… on common resets, Reacher",
+# "GAIL's discriminator pace on Hopper"). A Hopper GAIL run (1M environment steps) took 14 minutes and a
+# Reacher run (1M steps) 12–21 minutes on a shared 2-core machine with one torch thread, two at a time, final
+# evaluation included.
+QUICK_ITERATIONS = {"Reacher": 200, "Hopper": 200}
 QUICK_SELECTION = {"Reacher": {"eval_every": 1, "eval_episodes": 20, "eval_resets": "common"}}
 QUICK: MappingProxyType[str, GAILConfig] = MappingProxyType(
     {
         family: _spacil(
             replace(
                 TRPO_QUICK[family],
-                iterations=200 if family == "Reacher" else 100,
+                iterations=QUICK_ITERATIONS.get(family, 100),
                 **QUICK_SELECTION.get(family, {"eval_episodes": 5}),
             ),
             QUICK_LAMBDAS.get(family, table3(family)),

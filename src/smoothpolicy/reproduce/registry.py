@@ -488,7 +488,7 @@ def _imitation_runs(
     at ``expert_preset`` (default: ``preset``)."""
     low = env.lower()
     gym_id = f"{env}-v5"
-    q = {"Reacher": (300, 900, 960), "Hopper": (660, 420, 420)}.get(env, (1800, 900, 900))
+    q = {"Reacher": (300, 900, 960), "Hopper": (660, 840, 840)}.get(env, (1800, 900, 900))
     expert = Run(
         name=f"{low}-expert",
         call=Expert(env=gym_id, preset=expert_preset or preset),
