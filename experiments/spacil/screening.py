@@ -69,6 +69,27 @@ def paired_returns(new: dict, old: dict, seed: int) -> tuple[np.ndarray, np.ndar
     return np.asarray(new["returns"], float), np.asarray(old["returns"], float)
 
 
+def kept(evals: list[list[float]]) -> tuple[int, float]:
+    """The iteration ``policy.pt`` holds among selection evaluations ``[iteration, score]`` (the first best
+    score: the loop keeps only a strictly better one) and its score."""
+    it, score = max(evals, key=lambda e: e[1])
+    return int(it), float(score)
+
+
+def _pooled(
+    rows: list[dict], new_returns: list[np.ndarray], old_returns: list[np.ndarray], seeds: tuple[int, ...]
+) -> tuple[float, float | None, float | None, list[int], bool]:
+    """Both rules' common step: the pooled paired difference new − old with its 95 % interval, the seeds of
+    ``rows`` and whether they are the registered ``seeds``."""
+    if not rows:
+        raise SystemExit("no finished run")
+    # "task_error_mean" is the helper's name for a plain mean statistic; the sign is ours (higher is better)
+    d = paired_difference(np.concatenate(new_returns), np.concatenate(old_returns), "task_error_mean")
+    lo, hi = d["ci95"]
+    got = [r["seed"] for r in rows]
+    return d["difference"], lo, hi, got, got == list(seeds)
+
+
 def not_worse(
     rows: list[dict],
     new_returns: list[np.ndarray],
@@ -83,22 +104,17 @@ def not_worse(
     """The rule (module docstring) on per-seed ``rows`` (each with ``seed`` and ``difference`` = new − old)
     and the seeds' val returns in the same order; ``label`` names the difference in ``why``. Returns the
     summary's fields: ``per_seed``, ``pooled_difference``, ``pooled_ci95``, ``lower_on``, ``choice``, ``why``."""
-    if not rows:
-        raise SystemExit("no finished run")
-    # "task_error_mean" is the helper's name for a plain mean statistic; the sign is ours (higher is better)
-    d = paired_difference(np.concatenate(new_returns), np.concatenate(old_returns), "task_error_mean")
-    lo, hi = d["ci95"]
+    diff, lo, hi, got, complete = _pooled(rows, new_returns, old_returns, seeds)
     lower = sum(r["difference"] < 0 for r in rows)
-    complete = [r["seed"] for r in rows] == list(seeds)
     worse = (hi is not None and hi < 0) or lower >= max_lower
     why = (
-        f"{label} pooled {d['difference']:+.2f} [{lo:+.2f}, {hi:+.2f}] (worse only if wholly below 0); "
+        f"{label} pooled {diff:+.2f} [{lo:+.2f}, {hi:+.2f}] (worse only if wholly below 0); "
         f"lower on {lower} of {len(rows)} seeds (worse if >= {max_lower})"
-        + ("" if complete else f"; seeds {[r['seed'] for r in rows]}, not the registered {list(seeds)}")
+        + ("" if complete else f"; seeds {got}, not the registered {list(seeds)}")
     )
     return {
         "per_seed": rows,
-        "pooled_difference": d["difference"],
+        "pooled_difference": diff,
         "pooled_ci95": [lo, hi],
         "lower_on": lower,
         "choice": new if complete and not worse else old,
@@ -124,24 +140,18 @@ def better(
     the difference in ``why`` (e.g. ``"200 − 60"``: ``"200 higher on …; pooled 200 − 60 …"``). Returns the
     summary's fields: ``seeds``, ``per_seed``, ``pooled_difference``, ``pooled_ci95``, ``higher_on``,
     ``choice``, ``why``."""
-    if not rows:
-        raise SystemExit("no finished run")
-    got = [r["seed"] for r in rows]
-    # "task_error_mean" is the helper's name for a plain mean statistic; the sign is ours (higher is better)
-    d = paired_difference(np.concatenate(new_returns), np.concatenate(old_returns), "task_error_mean")
-    lo, hi = d["ci95"]
+    diff, lo, hi, got, complete = _pooled(rows, new_returns, old_returns, seeds)
     higher = sum(r["difference"] > 0 for r in rows)
-    complete = got == list(seeds)
     adopt = complete and higher >= min_higher and lo is not None and lo > 0
     why = (
         f"{label.split(' − ')[0]} higher on {higher} of {len(rows)} seeds (rule: >= {min_higher} of "
-        f"{len(seeds)}); pooled {label} {d['difference']:+.2f} [{lo:+.2f}, {hi:+.2f}] (rule: wholly above 0)"
+        f"{len(seeds)}); pooled {label} {diff:+.2f} [{lo:+.2f}, {hi:+.2f}] (rule: wholly above 0)"
         + ("" if complete else f"; seeds {got}, not the registered {list(seeds)}")
     )
     return {
         "seeds": got,
         "per_seed": rows,
-        "pooled_difference": d["difference"],
+        "pooled_difference": diff,
         "pooled_ci95": [lo, hi],
         "higher_on": higher,
         "choice": new if adopt else old,

@@ -21,19 +21,13 @@ import argparse
 import json
 from pathlib import Path
 
-from screening import not_worse, paired_returns, same_training, selection_run, val_record
+from screening import kept, not_worse, paired_returns, same_training, selection_run, val_record
 
 from smoothpolicy.runio import atomic_write_bytes, atomic_write_json
 
 SEEDS = (10, 11, 12, 13)
 PER_ITERATION = Path("docs/tuning/gail-reacher-selection")
 MAX_LOWER = 3
-
-
-def _kept(evals: list[list[float]]) -> tuple[int, float]:
-    """The iteration policy.pt holds (the first best score: the loop keeps a strictly better one) and its score."""
-    it, score = max(evals, key=lambda e: e[1])
-    return int(it), float(score)
 
 
 def main() -> None:
@@ -52,8 +46,8 @@ def main() -> None:
         per_it = val_record(PER_ITERATION / f"reacher-gail-sel20-seed{s}.json", s)
         if common["selection_resets"] != [1_000_000, 1_000_019]:
             raise SystemExit(f"{run}: not chosen on the common resets 10⁶ … 10⁶ + 19")
-        kept_c, score_c = _kept(evals)
-        kept_p, score_p = _kept(per_iteration_selection[f"sel20-seed{s}"]["selection_evaluations"])
+        kept_c, score_c = kept(evals)
+        kept_p, score_p = kept(per_iteration_selection[f"sel20-seed{s}"]["selection_evaluations"])
         selection[f"crn20-seed{s}"] = {"selection_evaluations": evals, "kept_iteration": kept_c}
         if (same_s := same_training(args.runs / f"reacher-gail-sel20-seed{s}", m)) is not None:
             same[s] = same_s

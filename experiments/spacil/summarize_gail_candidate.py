@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from screening import better, paired_returns, same_training, selection_run
+from screening import better, kept, paired_returns, same_training, selection_run
 
 from smoothpolicy.evaluation.gym import normalized_score, random_policy_return
 from smoothpolicy.evaluation.stats import bootstrap_ci
@@ -117,7 +117,7 @@ def main() -> None:
         ra, rb = paired_returns(new, old, s)
         a_all.append(ra)
         b_all.append(rb)
-        best_new, best_old = max(ev_new, key=lambda x: x[1]), max(ev_old, key=lambda x: x[1])
+        (kept_new, _), (kept_old, _) = kept(ev_new), kept(ev_old)
         rows.append(
             {
                 "seed": s,
@@ -128,8 +128,8 @@ def main() -> None:
                 "score_new": normalized_score(float(ra.mean()), e, r),
                 "length_old": old["length_mean"],
                 "length_new": new["length_mean"],
-                "kept_iteration_old": int(best_old[0]),
-                "kept_iteration_new": int(best_new[0]),
+                "kept_iteration_old": kept_old,
+                "kept_iteration_new": kept_new,
                 "last_selection_old": ev_old[-1][1],
                 "last_selection_new": ev_new[-1][1],
                 "J_old": old["J"],
