@@ -1,9 +1,11 @@
-"""The model-selection curves of a spacil-table1 page's Reacher runs: each run's selection evaluations
+"""The model-selection curves of a spacil-table1 page's runs of one task (Reacher by default): each run's selection evaluations
 (``[iteration, return]``), the iteration ``policy.pt`` kept (the best of them), its training returns and its
 last policy std, read from the runs' ``metrics.jsonl``.
 
     python experiments/spacil/selection_curves.py runs/reproduce/spacil-table1/quick \\
         --out docs/reproduce/spacil-table1-quick/reacher-selection.json
+    python experiments/spacil/selection_curves.py runs/reproduce/spacil-table1/quick --env hopper \\
+        --algorithms gail --out docs/reproduce/spacil-table1-quick-hopper200-gail/hopper-selection.json
 """
 
 from __future__ import annotations
@@ -30,13 +32,15 @@ def curves(run: Path) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("root", type=Path, help="the page's run folder (reacher-<gail|spacil>-seed<S>/ inside)")
+    ap.add_argument("root", type=Path, help="the page's run folder (<env>-<gail|spacil>-seed<S>/ inside)")
+    ap.add_argument("--env", default="reacher", help="the task's run-name prefix (reacher, hopper)")
+    ap.add_argument("--algorithms", nargs="+", default=["gail", "spacil"], choices=["gail", "spacil"])
     ap.add_argument("--seeds", type=int, nargs="+", default=[5, 6, 7, 8, 9])
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     out = {
-        f"reacher-{a}-seed{s}": curves(args.root / f"reacher-{a}-seed{s}")
-        for a in ("gail", "spacil")
+        f"{args.env}-{a}-seed{s}": curves(args.root / f"{args.env}-{a}-seed{s}")
+        for a in args.algorithms
         for s in args.seeds
     }
     atomic_write_json(args.out, out)
