@@ -5,7 +5,7 @@ last policy std, read from the runs' ``metrics.jsonl``.
     python experiments/spacil/selection_curves.py runs/reproduce/spacil-table1/quick \\
         --out docs/reproduce/spacil-table1-quick/reacher-selection.json
     python experiments/spacil/selection_curves.py runs/reproduce/spacil-table1/quick --env hopper \\
-        --algorithms gail --out docs/reproduce/spacil-table1-quick-hopper200-gail/hopper-selection.json
+        --out docs/reproduce/spacil-table1-quick/hopper-selection.json
 """
 
 from __future__ import annotations
