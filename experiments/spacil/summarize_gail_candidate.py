@@ -151,6 +151,7 @@ def main() -> None:
     atomic_write_json(args.out / "summary.json", summary)
     atomic_write_json(args.out / "selection.json", selection)
     scores = [(p["score_old"], p["score_new"]) for p in rows]
+    d = 2 if env.startswith("Reacher") else 1  # decimals of a return: Reacher's are single digits
     lines = [
         f"# GAIL on {env}: {new_name} against {old_name}, seeds 10–13, val",
         "",
@@ -165,10 +166,10 @@ def main() -> None:
         f"| kept / last {old_label} | kept / last {new_label} | J {old_label} / {new_label} |",
         "|---|---|---|---|---|---|---|",
         *(
-            f"| {p['seed']} | {p['return_old']:.1f} ({p['length_old']:.0f}), {p['score_old']:.3f} "
-            f"| {p['return_new']:.1f} ({p['length_new']:.0f}), {p['score_new']:.3f} | {p['difference']:+.1f} "
-            f"| {p['kept_iteration_old']} / {p['last_selection_old']:.0f} "
-            f"| {p['kept_iteration_new']} / {p['last_selection_new']:.0f} | {p['J_old']:.3g} / {p['J_new']:.3g} |"
+            f"| {p['seed']} | {p['return_old']:.{d}f} ({p['length_old']:.0f}), {p['score_old']:.3f} "
+            f"| {p['return_new']:.{d}f} ({p['length_new']:.0f}), {p['score_new']:.3f} | {p['difference']:+.{d}f} "
+            f"| {p['kept_iteration_old']} / {p['last_selection_old']:.{d - 1}f} "
+            f"| {p['kept_iteration_new']} / {p['last_selection_new']:.{d - 1}f} | {p['J_old']:.3g} / {p['J_new']:.3g} |"
             for p in rows
         ),
         "",
