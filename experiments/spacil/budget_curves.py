@@ -1,5 +1,5 @@
-"""What budget GAIL needs for 0.8 of the expert on a task outside the quick table (issue 17 item 3): one long
-GAIL run per task, read as a learning curve.
+"""What budget GAIL and SPaCIL need for 0.8 of the expert on a task outside the quick table (issue 17 item 3):
+one long run per method and task, read as a learning curve.
 
 Each run's selection evaluations (``metrics.jsonl``: the mean-action return of the iterate on the selection
 resets, every ``eval_every`` iterations) are put on the normalized score (R − R_random) / (R_expert − R_random)
@@ -9,8 +9,8 @@ at which a selection evaluation reached 0.8 and the first from which every later
 policy's test score (``eval-final.json``), and a figure of the curves. The selection episodes are few (5 in the
 quick row) and are not the test resets, so a crossing is an estimate of the budget, not a test result.
 
-    python experiments/spacil/budget_curves.py runs/budget --envs walker2d halfcheetah --run gail-400it-seed5 \\
-        --out docs/reproduce/spacil-budget-quick
+    python experiments/spacil/budget_curves.py runs/budget --envs walker2d halfcheetah \\
+        --runs gail-400it-seed5 spacil-400it-seed5 --out docs/reproduce/spacil-budget-quick
 """
 
 from __future__ import annotations
@@ -62,6 +62,7 @@ def _env(root: Path, env: str, run_name: str, out: Path) -> dict:
     return {
         "env": env_id,
         "run": str(run),
+        "method": final["algorithm"],
         "expert_return": r_expert,
         "random_return": r_random,
         "env_steps_total": int(rows[-1]["env_steps"]),
@@ -88,12 +89,15 @@ def _figure(res: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    colors = {env: f"C{i}" for i, env in enumerate(dict.fromkeys(r["env"] for r in res))}
+    styles = {"gail": "-", "spacil": "--"}
     for r in res:
-        ax.plot(np.array(r["selection_steps"]) / 1e6, r["selection_scores"], label=r["env"], lw=1.2)
+        ax.plot(np.array(r["selection_steps"]) / 1e6, r["selection_scores"], label=f"{r['env']} {r['method']}",
+                color=colors[r["env"]], ls=styles.get(r["method"], ":"), lw=1.2)  # fmt: skip
     ax.axhline(TARGET, color="k", ls="--", lw=0.8, label=f"{TARGET} of the expert")
     ax.set_xlabel("environment steps (millions)")
     ax.set_ylabel("normalized score (selection evaluations)")
-    ax.set_title("GAIL, quick row, one seed: the score along training")
+    ax.set_title("quick row, one training seed: the score along training")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -104,31 +108,33 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("root", type=Path, help="folder with <env>-expert/ and <env>-<run>/")
     ap.add_argument("--envs", nargs="+", required=True)
-    ap.add_argument("--run", required=True, help="the run's name after '<env>-', e.g. gail-400it-seed5")
+    ap.add_argument(
+        "--runs", nargs="+", required=True, help="the runs' names after '<env>-', e.g. gail-400it-seed5"
+    )
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    res = [_env(args.root, e, args.run, args.out) for e in args.envs]
+    res = [_env(args.root, e, run, args.out) for e in args.envs for run in args.runs]
     atomic_write_json(args.out / "summary.json", res)
     _figure(res, args.out / "curves.png")
     lines = [
-        "# What budget GAIL needs for 0.8 of the expert (issue 17 item 3), one run per task",
+        "# What budget GAIL and SPaCIL need for 0.8 of the expert (issue 17 item 3), one run per method and task",
         "",
-        f"`python experiments/spacil/budget_curves.py {args.root} --envs {' '.join(args.envs)} --run {args.run} "
+        f"`python experiments/spacil/budget_curves.py {args.root} --envs {' '.join(args.envs)} --runs {' '.join(args.runs)} "
         f"--out {args.out}`. Score = (R − R_random) / (R_expert − R_random), test R_expert and R_random; the "
         "curve is the selection evaluations (the quick row's 5 episodes every 5 iterations, on the selection "
         "resets), so a crossing estimates the budget; the kept policy's score is on the 100 test episodes.",
         "",
         "![curves](curves.png)",
         "",
-        "| task | R_expert | R_random | steps run | first selection ≥ 0.8 | every selection ≥ 0.8 from "
+        "| task | method | R_expert | R_random | steps run | first selection ≥ 0.8 | every selection ≥ 0.8 from "
         "| best selection (at) | kept policy: test return (length), score | J / J_raw |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in res:
         first, stays = r["first_selection_at_target"], r["selection_at_target_from"]
         lines.append(
-            f"| {r['env']} | {r['expert_return']:.1f} | {r['random_return']:.1f} | {r['env_steps_total']:,} "
+            f"| {r['env']} | {r['method']} | {r['expert_return']:.1f} | {r['random_return']:.1f} | {r['env_steps_total']:,} "
             f"| {f'{first:,}' if first is not None else 'not reached'} "
             f"| {f'{stays:,}' if stays is not None else 'not reached'} "
             f"| {r['max_selection_score']:.3f} ({r['max_selection_step']:,}) "
