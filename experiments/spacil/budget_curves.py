@@ -44,9 +44,15 @@ def stays_from(steps: list[int], scores: list[float], target: float = TARGET) ->
 def _env(root: Path, env: str, run_name: str, out: Path) -> dict:
     expert = json.loads((root / f"{env}-expert" / "eval-perturb.json").read_text())
     run = root / f"{env}-{run_name}"
-    final = json.loads((run / "eval-final.json").read_text())
-    env_id = final["env_id"]
-    if expert.get("env_id") != env_id or "test" != expert.get("split") or "test" != final["split"]:
+    cfg = json.loads((run / "config.json").read_text())
+    done = (run / "eval-final.json").is_file()  # a run stopped early has its curve and no final evaluation
+    final = json.loads((run / "eval-final.json").read_text()) if done else {}
+    env_id = cfg["config"]["trpo"]["env_id"]
+    if (
+        expert.get("env_id") != env_id
+        or "test" != expert.get("split")
+        or final.get("split", "test") != "test"
+    ):
         raise SystemExit(
             f"{run}: the expert file and the run's final evaluation must both be {env_id}, test split"
         )
@@ -56,13 +62,14 @@ def _env(root: Path, env: str, run_name: str, out: Path) -> dict:
     sel = [(int(m["env_steps"]), float(m["eval_return"])) for m in rows if np.isfinite(m["eval_return"])]
     steps = [s for s, _ in sel]
     scores = [float(normalized_score(v, r_expert, r_random)) for _, v in sel]
-    shutil.copyfile(run / "eval-final.json", out / f"{env}-{run_name}.json")
+    if done:
+        shutil.copyfile(run / "eval-final.json", out / f"{env}-{run_name}.json")
     shutil.copyfile(run / "config.json", out / f"{env}-{run_name}-config.json")
     shutil.copyfile(root / f"{env}-expert" / "eval-perturb.json", out / f"{env}-expert-perturb.json")
     return {
         "env": env_id,
         "run": str(run),
-        "method": final["algorithm"],
+        "method": cfg["algorithm"],
         "expert_return": r_expert,
         "random_return": r_random,
         "env_steps_total": int(rows[-1]["env_steps"]),
@@ -73,11 +80,11 @@ def _env(root: Path, env: str, run_name: str, out: Path) -> dict:
         "selection_at_target_from": stays_from(steps, scores),
         "max_selection_score": max(scores),
         "max_selection_step": steps[int(np.argmax(scores))],
-        "final_return": final["return_mean"],
-        "final_length": final["length_mean"],
-        "final_score": float(normalized_score(final["return_mean"], r_expert, r_random)),
-        "final_J": final["J"],
-        "final_J_raw": final["J_raw"],
+        "final_return": final.get("return_mean"),
+        "final_length": final.get("length_mean"),
+        "final_score": float(normalized_score(final["return_mean"], r_expert, r_random)) if done else None,
+        "final_J": final.get("J"),
+        "final_J_raw": final.get("J_raw"),
         "train_return": [float(m["train_return"]) for m in rows],
     }
 
@@ -138,8 +145,12 @@ def main() -> None:
             f"| {f'{first:,}' if first is not None else 'not reached'} "
             f"| {f'{stays:,}' if stays is not None else 'not reached'} "
             f"| {r['max_selection_score']:.3f} ({r['max_selection_step']:,}) "
-            f"| {r['final_return']:.1f} ({r['final_length']:.0f}), {r['final_score']:.3f} "
-            f"| {r['final_J']:.3g} / {r['final_J_raw']:.3g} |"
+            + (
+                f"| {r['final_return']:.1f} ({r['final_length']:.0f}), {r['final_score']:.3f} "
+                f"| {r['final_J']:.3g} / {r['final_J_raw']:.3g} |"
+                if r["final_score"] is not None
+                else "| not evaluated (stopped before its last iteration) | – |"
+            )
         )
     lines.append("")
     atomic_write_bytes(args.out / "report.md", "\n".join(lines).encode())
