@@ -121,7 +121,12 @@ def main() -> None:
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    res = [_env(args.root, e, run, args.out) for e in args.envs for run in args.runs]
+    pairs = [(e, run) for e in args.envs for run in args.runs if (args.root / f"{e}-{run}").is_dir()]
+    if not pairs:
+        raise SystemExit(
+            f"no run folder <env>-<run> under {args.root} for --envs {args.envs} --runs {args.runs}"
+        )
+    res = [_env(args.root, e, run, args.out) for e, run in pairs]  # a task lacking one of the runs skips it
     atomic_write_json(args.out / "summary.json", res)
     _figure(res, args.out / "curves.png")
     lines = [
