@@ -14,7 +14,7 @@ from smoothpolicy.reporting import sci
 from smoothpolicy.reproduce import EXPERIMENTS, check_commands, describe, is_done, plan
 from smoothpolicy.reproduce.calls import call_from_json
 from smoothpolicy.reproduce.registry import DISTURBANCES, robustness_eval
-from smoothpolicy.reproduce.runner import stale_changes, step_file
+from smoothpolicy.reproduce.runner import build_configs, stale_changes, step_file
 from smoothpolicy.runio import UsageError
 
 PRESETS = [(name, p) for name, exp in EXPERIMENTS.items() for p in exp.preset_names]
@@ -78,6 +78,23 @@ def test_expected_runs():
         UsageError, match=r"^--preset 'paper' is not a preset of spacil-ant; accepted: quick\.$"
     ):
         plan("spacil-ant", "paper")
+    # spacil-halfcheetah (issue 17 items 3 and 4): the same chain for HalfCheetah, every preset quick, GAIL and
+    # SPaCIL at 200 iterations (1M steps of the quick batch of 5000), the expert at the quick preset's own
+    hc = plan("spacil-halfcheetah", "quick", seeds=(5, 6))
+    assert {s.argv[s.argv.index("--env") + 1] for s in hc.steps if "--env" in s.argv} == {"HalfCheetah-v5"}
+    train = [s for s in hc.steps if s.argv[0] == "train"]
+    assert len(train) == 4 and all(s.argv[s.argv.index("--iterations") + 1] == "200" for s in train)
+    assert [s.argv[s.argv.index("--preset") + 1] for s in hc.steps if "--preset" in s.argv] == ["quick"] * 5
+    assert "--iterations" not in hc.steps[0].argv and all(s.home == "spacil-halfcheetah" for s in train)
+    # the configs these commands build: 200 generator iterations, the quick batch, Table 3's HalfCheetah weights
+    built = build_configs(hc)
+    cfgs = [built.configs[s.record].config for s in train]
+    assert [(c["trpo"]["iterations"], c["trpo"]["batch_size"]) for c in cfgs] == [(200, 5000)] * 4
+    assert [(c["lambda1"], c["lambda2"]) for c in cfgs] == [(0.0, 0.0)] * 2 + [(0.01, 0.001)] * 2
+    with pytest.raises(
+        UsageError, match=r"^--preset 'paper' is not a preset of spacil-halfcheetah; accepted: quick\.$"
+    ):
+        plan("spacil-halfcheetah", "paper")
     eps = plan("veronica-eps", "quick")
     assert [s.argv[s.argv.index("--eps") + 1] for s in eps.steps if "--eps" in s.argv] == [
         "0.01",

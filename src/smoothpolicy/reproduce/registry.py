@@ -482,13 +482,15 @@ def _veronica_robustness(preset: str) -> ExperimentSpec:
 
 
 def _imitation_runs(
-    env: str, preset: str, home: str, expert_preset: str | None = None
+    env: str, preset: str, home: str, expert_preset: str | None = None, iterations: int | None = None
 ) -> tuple[Run, Run, Run, Run]:
     """expert → demos → GAIL and SPaCIL for one Gymnasium environment (held in ``home``'s folder); the expert
-    at ``expert_preset`` (default: ``preset``)."""
+    at ``expert_preset`` (default: ``preset``), GAIL and SPaCIL at ``iterations`` (default: the preset's)."""
     low = env.lower()
     gym_id = f"{env}-v5"
-    q = {"Reacher": (300, 900, 960), "Hopper": (660, 840, 840)}.get(env, (1800, 900, 900))
+    q = {"Reacher": (300, 900, 960), "Hopper": (660, 840, 840), "HalfCheetah": (870, 1150, 1150)}.get(
+        env, (1800, 900, 900)
+    )  # HalfCheetah: its expert and spacil-halfcheetah's 200 iterations, two runs at a time (session 14)
     expert = Run(
         name=f"{low}-expert",
         call=Expert(env=gym_id, preset=expert_preset or preset),
@@ -513,7 +515,9 @@ def _imitation_runs(
             label=algo.upper() if algo == "gail" else "SPaCIL",
             home=home,
             quick_s=q[i],
-            call=TrainImitation(algorithm=algo, env=gym_id, demos=f"@{low}-demos.npz", preset=preset),
+            call=TrainImitation(
+                algorithm=algo, env=gym_id, demos=f"@{low}-demos.npz", preset=preset, iterations=iterations
+            ),
             done_file=run_files.eval_file_name("final"),
         )
         for i, algo in ((1, "gail"), (2, "spacil"))
@@ -552,18 +556,40 @@ def _spacil_ant(preset: str) -> ExperimentSpec:
     )
 
 
+# HalfCheetah's GAIL/SPaCIL iterations in spacil-halfcheetah (1M steps at the quick batch of 5000): the budget
+# issue 17 item 3 measured for a normalized score of 0.8 on one seed (docs/RESULTS.md)
+HALFCHEETAH_ITERATIONS = 200
+
+
+def _spacil_halfcheetah(preset: str) -> ExperimentSpec:
+    return _imitation_table(
+        preset,
+        ("HalfCheetah",),
+        "HalfCheetah-v5 at 1M imitation steps (issue 17 items 3 and 4): the quick expert (200 iterations × 5000 "
+        "steps), Table 3's 6 demonstration episodes, GAIL and SPaCIL at the quick preset with "
+        f"{HALFCHEETAH_ITERATIONS} iterations × 5000 steps (twice the quick row's 100: the budget one seed "
+        "needed for a normalized score of 0.8, docs/RESULTS.md) and Table 3's HalfCheetah weights (λ1 = 0.01, "
+        "λ2 = 0.001; not tuned here). A budget far below the paper's 25M steps per run; "
+        "`spacil-table1 --preset paper` trains HalfCheetah at the paper's budget.",
+        home="spacil-halfcheetah",
+        iterations=HALFCHEETAH_ITERATIONS,
+    )
+
+
 def _imitation_table(
     preset: str,
     envs: tuple[str, ...],
     budget_note: str,
     home: str = "spacil-table1",
     expert_preset: str | None = None,
+    iterations: int | None = None,
 ) -> ExperimentSpec:
     """spacil-table1's page for ``envs`` (runs in ``home``'s folder): per env expert (at ``expert_preset``,
-    default ``preset``) → demos → GAIL and SPaCIL, and the expert's return/J check."""
+    default ``preset``) → demos → GAIL and SPaCIL (at ``iterations``, default the preset's), and the expert's
+    return/J check."""
     runs, rows, evals = [], [], []
     for env in envs:
-        expert, demos, gail, spacil = _imitation_runs(env, preset, home, expert_preset)
+        expert, demos, gail, spacil = _imitation_runs(env, preset, home, expert_preset, iterations)
         runs += [expert, demos, gail, spacil]
         rows.append((env, expert.name, demos.name, gail.name, spacil.name))
         evals.append(
@@ -828,6 +854,13 @@ def _build_registry() -> None:
         "issue 17 item 3",
         "Ant-v5 at the quick budget: expert → demos → GAIL and SPaCIL, return, normalized score and J",
         _spacil_ant,
+        presets=("quick",),
+    )
+    _register(
+        "spacil-halfcheetah",
+        "issue 17 items 3 and 4",
+        "HalfCheetah-v5 at 1M imitation steps: expert → demos → GAIL and SPaCIL, return, normalized score and J",
+        _spacil_halfcheetah,
         presets=("quick",),
     )
     _register(
