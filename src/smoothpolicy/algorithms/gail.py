@@ -156,7 +156,14 @@ PRESETS = ("quick", "paper")
 # λ make λ1·R^π ≈ 1e-7 against a surrogate gain ≈ 0.02 (docs/SPACIL.md), so SPaCIL = GAIL within noise.
 # Hopper's λ1 = 1000, λ2 = 1 is the registered rule's choice on the unreported training seed 10, val split
 # (docs/TUNING.md, "SPaCIL λ1, λ2 on unreported training seeds": admissible return, lowest J of {300, 1000}).
-QUICK_LAMBDAS = {"Hopper": {"lambda1": 1000.0, "lambda2": 1.0}}
+# HalfCheetah's λ1 = 300, λ2 = 1 is the same rule's choice on the unreported seeds 10 and 11, val, at 200
+# iterations (1M steps, `spacil-halfcheetah`'s budget; docs/TUNING.md, "SPaCIL λ on HalfCheetah at 1M steps,
+# second screening"): admissible, J below Table 3's on both seeds; Table 3's (0.01, 0.001) and λ1 = 100 were
+# admissible with higher J, λ1 = 1000 was not admissible. Not screened at quick's default 100 iterations.
+QUICK_LAMBDAS = {
+    "Hopper": {"lambda1": 1000.0, "lambda2": 1.0},
+    "HalfCheetah": {"lambda1": 300.0, "lambda2": 1.0},
+}
 
 
 def _spacil(trpo: TRPOConfig, lambdas: Mapping[str, float]) -> GAILConfig:
@@ -169,7 +176,7 @@ PAPER: MappingProxyType[str, GAILConfig] = MappingProxyType(
     {family: _spacil(TRPO_PAPER[family], table3(family)) for family in (*TABLE3, OTHER_ENVS)}
 )
 # quick: TRPO quick (batch 5000, γ 0.99) for 100 iterations with the best of 5 evaluation episodes every 5
-# iterations kept, λ of QUICK_LAMBDAS where given (Hopper) else Table 3. Reacher and Hopper: 200 iterations
+# iterations kept, λ of QUICK_LAMBDAS where given (Hopper, HalfCheetah) else Table 3. Reacher and Hopper: 200 iterations
 # (Reacher's is the paper's; at 60 Reacher was not learned, at 100 GAIL's Hopper training reached a good policy
 # and lost it on half the seeds). Reacher also selects as the paper does, every iteration × 20 episodes (on
 # Reacher 20 episodes are 1000 steps: quick's saving does not apply), on common resets (every iterate scored on
