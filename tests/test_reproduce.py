@@ -87,11 +87,11 @@ def test_expected_runs():
     assert [s.argv[s.argv.index("--preset") + 1] for s in hc.steps if "--preset" in s.argv] == ["quick"] * 5
     assert "--iterations" not in hc.steps[0].argv and all(s.home == "spacil-halfcheetah" for s in train)
     # the configs these commands build: 200 generator iterations, the quick batch, the quick HalfCheetah weights
-    # (λ1 = 300, λ2 = 1: docs/TUNING.md's second HalfCheetah screening; Table 3's 0.01, 0.001 before 2026-12-25)
+    # (λ1 = 500, λ2 = 1: docs/TUNING.md's third HalfCheetah screening; Table 3's 0.01, 0.001 before 2026-12-25)
     built = build_configs(hc)
     cfgs = [built.configs[s.record].config for s in train]
     assert [(c["trpo"]["iterations"], c["trpo"]["batch_size"]) for c in cfgs] == [(200, 5000)] * 4
-    assert [(c["lambda1"], c["lambda2"]) for c in cfgs] == [(0.0, 0.0)] * 2 + [(300.0, 1.0)] * 2
+    assert [(c["lambda1"], c["lambda2"]) for c in cfgs] == [(0.0, 0.0)] * 2 + [(500.0, 1.0)] * 2
     with pytest.raises(
         UsageError, match=r"^--preset 'paper' is not a preset of spacil-halfcheetah; accepted: quick\.$"
     ):

@@ -568,9 +568,9 @@ def _spacil_halfcheetah(preset: str) -> ExperimentSpec:
         "HalfCheetah-v5 at 1M imitation steps (issue 17 items 3 and 4): the quick expert (200 iterations × 5000 "
         "steps), Table 3's 6 demonstration episodes, GAIL and SPaCIL at the quick preset with "
         f"{HALFCHEETAH_ITERATIONS} iterations × 5000 steps (twice the quick row's 100: the budget one seed "
-        "needed for a normalized score of 0.8, docs/RESULTS.md) and the quick HalfCheetah weights (λ1 = 300, "
+        "needed for a normalized score of 0.8, docs/RESULTS.md) and the quick HalfCheetah weights (λ1 = 500, "
         "λ2 = 1, chosen on the unreported val seeds 10 and 11, docs/TUNING.md; Table 3's 0.01, 0.001 before "
-        "2026-12-25). A budget far below the paper's 25M steps per run; "
+        "2026-12-25, then briefly 300, 1). A budget far below the paper's 25M steps per run; "
         "`spacil-table1 --preset paper` trains HalfCheetah at the paper's budget.",
         home="spacil-halfcheetah",
         iterations=HALFCHEETAH_ITERATIONS,
