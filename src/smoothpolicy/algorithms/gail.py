@@ -178,8 +178,8 @@ PAPER: MappingProxyType[str, GAILConfig] = MappingProxyType(
 )
 # quick: TRPO quick (batch 5000, γ 0.99) for 100 iterations with the best of 5 evaluation episodes every 5
 # iterations kept, λ of QUICK_LAMBDAS where given (Hopper, HalfCheetah) else Table 3. Reacher and Hopper: 200
-# iterations (Reacher's is the paper's; at 60 Reacher was not learned, at 100 GAIL's Hopper training reached a good policy
-# and lost it on half the seeds). Reacher also selects as the paper does, every iteration × 20 episodes (on
+# iterations (Reacher's is the paper's; at 60 Reacher was not learned, at 100 GAIL's Hopper training reached a
+# good policy and lost it on half the seeds). Reacher also selects as the paper does, every iteration × 20 episodes (on
 # Reacher 20 episodes are 1000 steps: quick's saving does not apply), on common resets (every iterate scored on
 # the same episodes). Each chosen on the unreported seeds 10–13 by a registered rule (docs/TUNING.md: "GAIL's
 # Reacher budget, a choice on four seeds", "GAIL's model selection on Reacher", "… on common resets, Reacher",
