@@ -7,7 +7,8 @@
 
 Each file is one training seed's final evaluation (``eval-<split>-final.json``: ``seed``, ``split``,
 ``return_mean``, ``J``, ``J_raw``). ``R_expert`` and ``R_random`` of the normalized score are read from a
-reproduce page's ``imitation.json`` (the same environment and split), so a new SPaCIL arm is scored against
+reproduce page's ``imitation.json`` (the same environment and split; of a page with several environments, such
+as ``spacil-table1``'s, the entry of the GAIL files' one), so a new SPaCIL arm is scored against
 the same references as the page it is compared with. The numbers are those of the reproduce pages
 (:func:`smoothpolicy.evaluation.imitation_comparison`: means over seeds with 95 % percentile-bootstrap
 intervals, the paired return difference and J ratios, the issue 17 target). Writes ``comparison.json`` and
@@ -94,6 +95,19 @@ def report(nums: dict, title: str, gail: dict[int, dict], spacil: dict[int, dict
     return "\n".join(lines)
 
 
+def pick_reference(refs: object, env_id: str | None) -> dict | None:
+    """The entry of a reproduce page's ``imitation.json`` (a list, one entry per environment family) for
+    ``env_id``: the only entry of a one-environment page, else the one whose ``env`` is ``env_id``'s family
+    (``Hopper`` for ``Hopper-v5``); ``None`` when there is none."""
+    if not isinstance(refs, list) or not refs:
+        return None
+    if len(refs) == 1:
+        return refs[0]
+    family = (env_id or "").split("-")[0]
+    hits = [r for r in refs if isinstance(r, dict) and r.get("env") == family]
+    return hits[0] if len(hits) == 1 else None
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--gail", type=Path, nargs="+", required=True, help="GAIL's final-evaluation files")
@@ -103,11 +117,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--title", default="GAIL against SPaCIL over training seeds")
     a = ap.parse_args(argv)
     refs = json.loads(a.references.read_text())
-    if not isinstance(refs, list) or len(refs) != 1:
-        print(f"--references {a.references}: expected one environment's imitation.json.", file=sys.stderr)
-        return 2
-    ref = refs[0]
     env_id = json.loads(a.gail[0].read_text()).get("env_id")
+    ref = pick_reference(refs, env_id)
+    if ref is None:
+        print(
+            f"--references {a.references}: no entry for {env_id!r} (expected an imitation.json whose 'env' is "
+            "that environment's family, e.g. Hopper for Hopper-v5).",
+            file=sys.stderr,
+        )
+        return 2
     gail = _records(a.gail, ref["split"], env_id)
     spacil = _records(a.spacil, ref["split"], env_id)
     nums = imitation_comparison(
