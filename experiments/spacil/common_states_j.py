@@ -12,6 +12,11 @@ over seeds).
         --seeds 0 1 2 3 4 --out docs/reproduce/spacil-common-states
 
 Runs ``perturb-check`` where its file is missing (seconds per run: one episode, J on the demonstrations).
+``--gail-from SUMMARY`` takes GAIL's per-seed records from an earlier ``summary.json`` of this script (scored
+on the same states, checked by their sha256), to score a new SPaCIL arm against committed GAIL runs:
+
+    python experiments/spacil/common_states_j.py runs/reproduce/spacil-table1-l3000/quick --envs hopper \\
+        --seeds 5 6 7 8 9 --gail-from docs/reproduce/spacil-common-states-hopper200/summary.json --out OUT
 """
 
 from __future__ import annotations
@@ -43,12 +48,29 @@ def _states_record(run: Path, demos: Path, digest: str) -> dict:
     return rec["rows"][0]
 
 
-def _env(root: Path, env: str, seeds: list[int]) -> dict:
+def _gail_from(summary: Path, env: str, digest: str) -> dict[int, dict]:
+    """GAIL's per-seed records of ``env`` from an earlier ``summary.json`` of this script, scored on the same
+    states (its ``states_sha256`` must be ``digest``)."""
+    for entry in json.loads(summary.read_text()):
+        if entry.get("env") == env:
+            if entry.get("states_sha256") != digest:
+                raise SystemExit(
+                    f"--gail-from {summary}: {env}'s GAIL was scored on other states than this root's demos"
+                )
+            return {int(s): r for s, r in entry["per_seed"]["gail"].items()}
+    raise SystemExit(f"--gail-from {summary}: no {env!r} entry")
+
+
+def _env(root: Path, env: str, seeds: list[int], gail_from: Path | None = None) -> dict:
     demos = root / f"{env}-demos.npz"
     dd = DemonstrationDataset.load(demos)
     digest = states_digest(np.asarray(dd.observations, dtype=np.float32))
     recs: dict[str, dict[int, dict]] = {"gail": {}, "spacil": {}}
+    if gail_from is not None:
+        recs["gail"] = {s: r for s, r in _gail_from(gail_from, env, digest).items() if s in seeds}
     for algo in recs:
+        if algo == "gail" and gail_from is not None:
+            continue
         for s in seeds:
             run = root / f"{env}-{algo}-seed{s}"
             if not (run / "eval-final.json").is_file():
@@ -116,8 +138,19 @@ def main() -> None:
     ap.add_argument("--envs", nargs="+", default=["hopper", "reacher"])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument(
+        "--gail-from",
+        type=Path,
+        default=None,
+        help="take GAIL's per-seed records from this earlier summary.json (same states, checked by their "
+        "sha256) instead of run folders under ROOT: a new SPaCIL arm against committed GAIL runs",
+    )
     args = ap.parse_args()
-    res = [_env(args.root, e, args.seeds) for e in args.envs if (args.root / f"{e}-demos.npz").is_file()]
+    res = [
+        _env(args.root, e, args.seeds, args.gail_from)
+        for e in args.envs
+        if (args.root / f"{e}-demos.npz").is_file()
+    ]
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(args.out / "summary.json", res)
     atomic_write_bytes(args.out / "report.md", (_md(res) + "\n").encode())
