@@ -269,7 +269,7 @@ def test_presets_follow_table3():
     g = gail_preset("quick", "Hopper-v5", smooth=False)
     assert (g.lambda1, g.lambda2) == (0.0, 0.0) and g.algorithm == "gail"
     q = gail_preset("quick", "Hopper-v5", smooth=True)  # the quick weights that show the effect on Hopper
-    assert (q.lambda1, q.lambda2) == (1000.0, 1.0) and q.trpo.iterations == 200  # docs/TUNING.md
+    assert (q.lambda1, q.lambda2) == (3000.0, 1.0) and q.trpo.iterations == 200  # docs/TUNING.md
     assert (
         g.trpo.iterations == 200 and gail_preset("quick", "Walker2d-v5", smooth=False).trpo.iterations == 100
     )

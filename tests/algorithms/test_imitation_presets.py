@@ -46,7 +46,7 @@ def test_the_oracle_covers_every_preset_environment_and_algorithm():
 
 def test_the_leaves_record_types():
     row = ORACLE["spacil/quick/Hopper-v5"]
-    assert row["lambda1"] == ["float", 1000.0] and row["trpo.iterations"] == ["int", 200]
+    assert row["lambda1"] == ["float", 3000.0] and row["trpo.iterations"] == ["int", 200]
     assert row["trpo.policy_hidden"] == ["tuple", [400, 300]] and row["trpo.normalize_obs"] == ["bool", True]
 
 

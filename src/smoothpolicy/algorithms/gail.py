@@ -154,15 +154,17 @@ PRESETS = ("quick", "paper")
 
 # The quick preset's smoothness weights where they differ from Table 3. With our batch-mean terms Table 3's
 # λ make λ1·R^π ≈ 1e-7 against a surrogate gain ≈ 0.02 (docs/SPACIL.md), so SPaCIL = GAIL within noise.
-# Hopper's λ1 = 1000, λ2 = 1 is the registered rule's choice on the unreported training seed 10, val split
-# (docs/TUNING.md, "SPaCIL λ1, λ2 on unreported training seeds": admissible return, lowest J of {300, 1000}).
+# Hopper's λ1 = 3000, λ2 = 1 is the registered rule's choice on the unreported training seeds 10 and 11, val,
+# at the quick row's 200 iterations (docs/TUNING.md, "SPaCIL λ on Hopper at 200 iterations": admissible, J
+# below (1000, 1)'s on both seeds; (1000, 1) was the choice on seed 10 alone at the former 100 iterations, the
+# preset from 2026-12-22 to 12-25).
 # HalfCheetah's λ1 = 500, λ2 = 1 is the same rule's choice on the unreported seeds 10 and 11, val, at 200
 # iterations (1M steps, `spacil-halfcheetah`'s budget; docs/TUNING.md, "SPaCIL λ on HalfCheetah at 1M steps",
 # three screenings): admissible, J below that of (300, 1) (the preset 2026-12-25, 01:35–03:05 UTC) on both
 # seeds; Table 3's (0.01, 0.001), λ1 = 100 and 300 were admissible with higher J, λ1 = 1000 was not
 # admissible. Not screened at quick's default 100 iterations.
 QUICK_LAMBDAS = {
-    "Hopper": {"lambda1": 1000.0, "lambda2": 1.0},
+    "Hopper": {"lambda1": 3000.0, "lambda2": 1.0},
     "HalfCheetah": {"lambda1": 500.0, "lambda2": 1.0},
 }
 
