@@ -68,9 +68,7 @@ def _env(root: Path, env: str, seeds: list[int], gail_from: Path | None = None) 
     recs: dict[str, dict[int, dict]] = {"gail": {}, "spacil": {}}
     if gail_from is not None:
         recs["gail"] = {s: r for s, r in _gail_from(gail_from, env, digest).items() if s in seeds}
-    for algo in recs:
-        if algo == "gail" and gail_from is not None:
-            continue
+    for algo in ("spacil",) if gail_from is not None else ("gail", "spacil"):
         for s in seeds:
             run = root / f"{env}-{algo}-seed{s}"
             if not (run / "eval-final.json").is_file():

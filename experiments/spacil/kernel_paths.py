@@ -9,10 +9,10 @@ compares every run's last policy with the run under this machine's defaults, ten
   vectorized kernels (elementwise ops, reductions, softplus/log-sigmoid, tanh);
 - ``MKL_CBWR`` = ``AVX2``, ``COMPATIBLE``: the code path of MKL's GEMM (the linear layers).
 
-    OMP_NUM_THREADS=1 python experiments/spacil/kernel_paths.py --demos runs/reproduce/spacil-halfcheetah/quick/halfcheetah-demos.npz \
-        --runs runs/isa --out docs/reproduce/kernel-paths
+    # what wrote docs/reproduce/kernel-paths (2026-12-25, AMD EPYC 2-core VM; --demos: spacil-halfcheetah's)
+    OMP_NUM_THREADS=1 python experiments/spacil/kernel_paths.py --runs runs/kpaths --out runs/kpaths-report
     # only compare folders trained before (same names), training nothing
-    python experiments/spacil/kernel_paths.py --runs runs/isa --out docs/reproduce/kernel-paths --compare-only
+    python experiments/spacil/kernel_paths.py --runs runs/kpaths --out OUT --compare-only
 
 Writes ``OUT/kernel-paths.json`` (per run: the setting, equal or the largest absolute difference of any
 weight, the first iteration whose logged discriminator loss or KL differs) and ``OUT/report.md``.
@@ -23,13 +23,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
 from pathlib import Path
 
 import torch
 
+from smoothpolicy.reproduce.process import machine
 from smoothpolicy.runio import atomic_write_bytes, atomic_write_json
 
 # (folder name, environment variables); the first of each kind is the reference
@@ -89,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
     )
     p.add_argument("--demos", default="runs/reproduce/spacil-halfcheetah/quick/halfcheetah-demos.npz")
-    p.add_argument("--runs", type=Path, default=Path("runs/isa"))
+    p.add_argument("--runs", type=Path, default=Path("runs/kpaths"))
     p.add_argument("--out", type=Path, required=True)
     p.add_argument(
         "--compare-only", action="store_true", help="train nothing; compare the folders under --runs"
@@ -116,8 +116,7 @@ def main(argv: list[str] | None = None) -> int:
             rows.append({"kind": kind, "setting": env, "run": run.name, **compare(ref, run)})
     record = {
         "machine": {
-            "cpu": _cpu(),
-            "python": platform.python_version(),
+            **machine(),
             "torch": torch.__version__,
             "default_capability": torch.backends.cpu.get_cpu_capability(),
         },
@@ -136,16 +135,6 @@ def main(argv: list[str] | None = None) -> int:
     atomic_write_bytes(args.out / "report.md", ("\n".join(lines) + "\n").encode())
     print("\n".join(lines))
     return 0
-
-
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 if __name__ == "__main__":

@@ -181,13 +181,13 @@ PAPER: MappingProxyType[str, GAILConfig] = MappingProxyType(
 # quick: TRPO quick (batch 5000, γ 0.99) for 100 iterations with the best of 5 evaluation episodes every 5
 # iterations kept, λ of QUICK_LAMBDAS where given (Hopper, HalfCheetah) else Table 3. Reacher and Hopper: 200
 # iterations (Reacher's is the paper's; at 60 Reacher was not learned, at 100 GAIL's Hopper training reached a
-# good policy and lost it on half the seeds). Reacher also selects as the paper does, every iteration × 20 episodes (on
-# Reacher 20 episodes are 1000 steps: quick's saving does not apply), on common resets (every iterate scored on
-# the same episodes). Each chosen on the unreported seeds 10–13 by a registered rule (docs/TUNING.md: "GAIL's
-# Reacher budget, a choice on four seeds", "GAIL's model selection on Reacher", "… on common resets, Reacher",
-# "GAIL's discriminator pace on Hopper"). A Hopper GAIL run (1M environment steps) took 14 minutes and a
-# Reacher run (1M steps) 12–21 minutes on a shared 2-core machine with one torch thread, two at a time, final
-# evaluation included.
+# good policy and lost it on half the seeds). Reacher also selects as the paper does, every iteration × 20
+# episodes (on Reacher 20 episodes are 1000 steps: quick's saving does not apply), on common resets (every
+# iterate scored on the same episodes). Each chosen on the unreported seeds 10–13 by a registered rule
+# (docs/TUNING.md: "GAIL's Reacher budget, a choice on four seeds", "GAIL's model selection on Reacher", "… on
+# common resets, Reacher", "GAIL's discriminator pace on Hopper"). A Hopper GAIL run (1M environment steps)
+# took 14 minutes and a Reacher run (1M steps) 12–21 minutes on a shared 2-core machine with one torch thread,
+# two at a time, final evaluation included.
 QUICK_ITERATIONS = {"Reacher": 200, "Hopper": 200}
 QUICK_SELECTION = {"Reacher": {"eval_every": 1, "eval_episodes": 20, "eval_resets": "common"}}
 QUICK: MappingProxyType[str, GAILConfig] = MappingProxyType(
