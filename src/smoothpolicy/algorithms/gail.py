@@ -162,7 +162,7 @@ PRESETS = ("quick", "paper")
 # iterations (1M steps, `spacil-halfcheetah`'s budget; docs/TUNING.md, "SPaCIL λ on HalfCheetah at 1M steps",
 # three screenings): admissible, J below that of (300, 1) (the preset 2026-12-25, 01:35–03:05 UTC) on both
 # seeds; Table 3's (0.01, 0.001), λ1 = 100 and 300 were admissible with higher J, λ1 = 1000 was not
-# admissible. Not screened at quick's default 100 iterations.
+# admissible. The quick HalfCheetah row is 200 iterations (below), the budget the weights were screened at.
 QUICK_LAMBDAS = {
     "Hopper": {"lambda1": 3000.0, "lambda2": 1.0},
     "HalfCheetah": {"lambda1": 500.0, "lambda2": 1.0},
@@ -179,16 +179,18 @@ PAPER: MappingProxyType[str, GAILConfig] = MappingProxyType(
     {family: _spacil(TRPO_PAPER[family], table3(family)) for family in (*TABLE3, OTHER_ENVS)}
 )
 # quick: TRPO quick (batch 5000, γ 0.99) for 100 iterations with the best of 5 evaluation episodes every 5
-# iterations kept, λ of QUICK_LAMBDAS where given (Hopper, HalfCheetah) else Table 3. Reacher and Hopper: 200
-# iterations (Reacher's is the paper's; at 60 Reacher was not learned, at 100 GAIL's Hopper training reached a
-# good policy and lost it on half the seeds). Reacher also selects as the paper does, every iteration × 20
+# iterations kept, λ of QUICK_LAMBDAS where given (Hopper, HalfCheetah) else Table 3. Reacher, Hopper and
+# HalfCheetah: 200 iterations (Reacher's is the paper's; at 60 Reacher was not learned, at 100 GAIL's Hopper
+# training reached a good policy and lost it on half the seeds; at 100 no HalfCheetah val run's selection had
+# reached 0.8 of the expert (best 0.28-0.69 on seeds 10, 11), at 200 three of four had; docs/TUNING.md,
+# "HalfCheetah's quick budget"). Reacher also selects as the paper does, every iteration × 20
 # episodes (on Reacher 20 episodes are 1000 steps: quick's saving does not apply), on common resets (every
 # iterate scored on the same episodes). Each chosen on the unreported seeds 10–13 by a registered rule
 # (docs/TUNING.md: "GAIL's Reacher budget, a choice on four seeds", "GAIL's model selection on Reacher", "… on
 # common resets, Reacher", "GAIL's discriminator pace on Hopper"). A Hopper GAIL run (1M environment steps)
 # took 14 minutes and a Reacher run (1M steps) 12–21 minutes on a shared 2-core machine with one torch thread,
 # two at a time, final evaluation included.
-QUICK_ITERATIONS = {"Reacher": 200, "Hopper": 200}
+QUICK_ITERATIONS = {"Reacher": 200, "Hopper": 200, "HalfCheetah": 200}
 QUICK_SELECTION = {"Reacher": {"eval_every": 1, "eval_episodes": 20, "eval_resets": "common"}}
 QUICK: MappingProxyType[str, GAILConfig] = MappingProxyType(
     {

@@ -557,7 +557,9 @@ def _spacil_ant(preset: str) -> ExperimentSpec:
 
 
 # HalfCheetah's GAIL/SPaCIL iterations in spacil-halfcheetah (1M steps at the quick batch of 5000): the budget
-# issue 17 item 3 measured for a normalized score of 0.8 on one seed (docs/RESULTS.md)
+# issue 17 item 3 measured for a normalized score of 0.8 on one seed (docs/RESULTS.md). Since 2026-12-25 it is
+# also the quick row's (gail.QUICK_ITERATIONS); the commands keep `--iterations 200` so that the runs made
+# before keep their identity.
 HALFCHEETAH_ITERATIONS = 200
 
 
@@ -567,8 +569,8 @@ def _spacil_halfcheetah(preset: str) -> ExperimentSpec:
         ("HalfCheetah",),
         "HalfCheetah-v5 at 1M imitation steps (issue 17 items 3 and 4): the quick expert (200 iterations × 5000 "
         "steps), Table 3's 6 demonstration episodes, GAIL and SPaCIL at the quick preset with "
-        f"{HALFCHEETAH_ITERATIONS} iterations × 5000 steps (twice the quick row's 100: the budget one seed "
-        "needed for a normalized score of 0.8, docs/RESULTS.md) and the quick HalfCheetah weights (λ1 = 500, "
+        f"{HALFCHEETAH_ITERATIONS} iterations × 5000 steps (the budget one seed needed for a normalized score of "
+        "0.8, docs/RESULTS.md; the quick row's since 2026-12-25, 100 before) and the quick HalfCheetah weights (λ1 = 500, "
         "λ2 = 1, chosen on the unreported val seeds 10 and 11, docs/TUNING.md; Table 3's 0.01, 0.001 before "
         "2026-12-25, then briefly 300, 1). A budget far below the paper's 25M steps per run; "
         "`spacil-table1 --preset paper` trains HalfCheetah at the paper's budget.",
