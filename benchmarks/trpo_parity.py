@@ -449,6 +449,18 @@ def plot(summary: dict[str, Any], path: Path) -> Path | None:
     return path
 
 
+PROVENANCE = ("smoothpolicy", "stable-baselines3", "sb3-contrib", "gymnasium", "mujoco", "numpy")
+
+
+def _version(name: str) -> str | None:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(name)
+    except PackageNotFoundError:
+        return None
+
+
 def _write_report(out: Path, summaries: list[dict[str, Any]], machine: dict[str, Any]) -> None:
     """``report.json``, ``report.md`` and one ``curves-ENV-STEPS.png`` per setting, each written atomically."""
     from smoothpolicy.runio import atomic_write_bytes, atomic_write_json
@@ -568,6 +580,8 @@ def main(argv: list[str] | None = None) -> None:
         "torch": torch.__version__,
         "machine": platform.machine(),
         "threads": args.threads,
+        # what else decides a curve (curves written before 2026-12-25 do not name these)
+        "packages": {name: _version(name) for name in PROVENANCE},
     }
     summaries = []
     for setting in settings:
