@@ -22,6 +22,7 @@ import re
 from pathlib import Path
 
 from smoothpolicy.evaluation import perturbation_over_seeds
+from smoothpolicy.reproduce.summary import perturb_seeds_header, perturb_seeds_row
 from smoothpolicy.runio import atomic_write_bytes, atomic_write_json
 
 SCALES = {"absolute": "eval-perturb-clean.json", "relative": "eval-perturb-relative-clean.json"}
@@ -43,27 +44,9 @@ def _cell(v: dict | None, fmt: str) -> str:
 
 def table(summary: dict) -> list[str]:
     """Markdown rows of one scale's summary (the layout of `reproduce spacil-perturb`'s five-seed tables)."""
-    unit = "noise / RMS" if summary["noise_scale"] == "relative" else "noise std"
-    rows = [
-        f"| {unit} | seeds | return | J | J_raw | J / J(noise 0), paired by seed | J rises? |",
-        "|---|---|---|---|---|---|---|",
+    return perturb_seeds_header(summary["noise_scale"]) + [
+        perturb_seeds_row(lv, _cell) for lv in summary["levels"]
     ]
-    for lv in summary["levels"]:
-        r = lv["J_ratio"]
-        if r is None:
-            ratio = verdict = "–"
-        else:
-            lo, hi = r["ci95"]
-            ratio = f"{r['ratio']:.3f} [{lo:.3f}, {hi:.3f}]"
-            verdict = {True: "yes (interval above 1)", False: "no: lower (interval below 1)"}.get(
-                r["rises"], "no significant change"
-            )
-        n = len((lv["J"] or {}).get("seeds", []))
-        rows.append(
-            f"| {lv['noise_std']:g} | {n} | {_cell(lv['return'], '.1f')} | {_cell(lv['J'], '.4g')} | "
-            f"{_cell(lv['J_raw'], '.4g')} | {ratio} | {verdict} |"
-        )
-    return rows
 
 
 def main(argv: list[str] | None = None) -> int:

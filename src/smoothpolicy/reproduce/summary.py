@@ -9,9 +9,11 @@ and GAIL vs SPaCIL paired by seed (one seed: mean ± std over episodes, no inter
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -679,12 +681,43 @@ def _perturb_levels(t: PerturbTable, ctx: _Ctx, run: str) -> dict[str, list[dict
     return levels
 
 
+def perturb_seeds_header(noise_scale: str) -> list[str]:
+    """The header rows of a Table-4-over-seeds table (``noise_scale`` "absolute" or "relative")."""
+    unit = "noise / RMS" if noise_scale == "relative" else "noise std"
+    return [
+        f"| {unit} | seeds | return | J | J_raw | J / J(noise 0), paired by seed | J rises? |",
+        "|---|---|---|---|---|---|---|",
+    ]
+
+
+def j_ratio_cells(ratio: dict | None) -> tuple[str, str]:
+    """A level's J / J(noise 0) paired by seed (``perturbation_over_seeds``' ``J_ratio``) as two table cells:
+    the ratio with its interval, and whether J rises (only where the interval lies above 1)."""
+    if ratio is None:
+        return MISSING, MISSING
+    lo, hi = ratio["ci95"]
+    verdict = {True: "yes (interval above 1)", False: "no: lower (interval below 1)"}.get(
+        ratio["rises"], "no significant change"
+    )
+    return f"{ratio['ratio']:.3f} [{lo:.3f}, {hi:.3f}]", verdict
+
+
+def perturb_seeds_row(level: dict, cell: Callable[[dict | None, str], str]) -> str:
+    """One level of ``perturbation_over_seeds``' summary as a table row; ``cell(value, fmt)`` writes the
+    return, J and J_raw cells."""
+    ratio, verdict = j_ratio_cells(level["J_ratio"])
+    n = len((level["J"] or {}).get("seeds", []))
+    return (
+        f"| {level['noise_std']:g} | {n} | {cell(level['return'], '.1f')} | {cell(level['J'], '.4g')} | "
+        f"{cell(level['J_raw'], '.4g')} | {ratio} | {verdict} |"
+    )
+
+
 def _perturb_seeds_table(t: PerturbTable, ctx: _Ctx) -> str:
     """Per environment: each level's return and J over training seeds with 95 % intervals, and J at the level
     against J at noise 0 paired by seed (:func:`smoothpolicy.evaluation.perturbation_over_seeds`)."""
     from smoothpolicy.evaluation import perturbation_over_seeds
 
-    unit = "noise / RMS" if t.noise_scale == "relative" else "noise std"
     out = []
     for env, run in t.envs:
         records, n_plan = {}, len(ctx.plan.seeds_of(run))
@@ -692,26 +725,10 @@ def _perturb_seeds_table(t: PerturbTable, ctx: _Ctx) -> str:
             rec = ctx.perturb(d, t.noise_scale, t.j_states)
             if rec is not None:
                 records[seed] = rec
-        rows = [
-            f"| {unit} | seeds | return | J | J_raw | J / J(noise 0), paired by seed | J rises? |",
-            "|---|---|---|---|---|---|---|",
-        ]
+        rows = perturb_seeds_header(t.noise_scale)
         summary = perturbation_over_seeds(records) if records else {"levels": []}
-        for lv in summary["levels"]:
-            r = lv["J_ratio"]
-            if r is None:
-                ratio, verdict = MISSING, MISSING
-            else:
-                lo, hi = r["ci95"]
-                ratio = f"{r['ratio']:.3f} [{lo:.3f}, {hi:.3f}]"
-                verdict = {True: "yes (interval above 1)", False: "no: lower (interval below 1)"}.get(
-                    r["rises"], "no significant change"
-                )
-            n = len((lv["J"] or {}).get("seeds", []))
-            rows.append(
-                f"| {lv['noise_std']:g} | {n} | {_seed_cell(lv['return'], '.1f', n_plan)} | "
-                f"{_seed_cell(lv['J'], '.4g', n_plan)} | {_seed_cell(lv['J_raw'], '.4g', n_plan)} | {ratio} | {verdict} |"
-            )
+        cell = functools.partial(_seed_cell, n_plan=n_plan)
+        rows += [perturb_seeds_row(lv, cell) for lv in summary["levels"]]
         if not summary["levels"]:
             rows.append("| " + " | ".join([MISSING] * 7) + " |")
         scale = (
