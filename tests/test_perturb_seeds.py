@@ -65,9 +65,8 @@ def test_the_tables_equal_those_reproduce_wrote_from_the_same_files(tmp_path):
 
 
 def test_reproduces_row_writer_with_its_own_cells_gives_the_committed_rows():
-    """The rows both writers share (``perturb_seeds_row``) with ``reproduce``'s own cell (``_seed_cell``, all
-    five planned seeds present) are the committed page's, which ``reproduce`` wrote before they were shared."""
-    import functools
+    """The row both writers share (``perturb_seeds_row``, all five planned seeds present) gives the committed
+    page's rows, which ``reproduce`` wrote before the row was shared."""
     import json
 
     from smoothpolicy.evaluation import perturbation_over_seeds
@@ -77,14 +76,13 @@ def test_reproduces_row_writer_with_its_own_cells_gives_the_committed_rows():
         (PAGE / "report.md").read_text(),
         lambda line: line.startswith("**Hopper** (SPaCIL runs,") and "--j-states clean" in line,
     )
-    cell = functools.partial(reproduce_summary._seed_cell, n_plan=len(SEEDS))
     for rows, suffix in zip(committed, ("", "-relative"), strict=True):
         records = {
             s: json.loads((PAGE / "evals" / f"hopper-spacil-seed{s}-perturb{suffix}-clean.json").read_text())
             for s in SEEDS
         }
         levels = perturbation_over_seeds(records)["levels"]
-        assert [reproduce_summary.perturb_seeds_row(lv, cell) for lv in levels] == rows
+        assert [reproduce_summary.perturb_seeds_row(lv, len(SEEDS)) for lv in levels] == rows
 
 
 def test_a_run_without_the_relative_file_is_refused_before_anything_is_written(tmp_path, capsys):

@@ -33,19 +33,10 @@ def _seed_of(run: Path) -> int:
     return int(_SEED.search(run.name).group(1))
 
 
-def _cell(v: dict | None, fmt: str) -> str:
-    if not v or v.get("mean") is None:
-        return "–"
-    if v.get("ci95") is None:
-        return format(v["mean"], fmt)
-    lo, hi = v["ci95"]
-    return f"{format(v['mean'], fmt)} [{format(lo, fmt)}, {format(hi, fmt)}]"
-
-
-def table(summary: dict) -> list[str]:
+def table(summary: dict, n_seeds: int) -> list[str]:
     """Markdown rows of one scale's summary (the layout of `reproduce spacil-perturb`'s five-seed tables)."""
     return perturb_seeds_header(summary["noise_scale"]) + [
-        perturb_seeds_row(lv, _cell) for lv in summary["levels"]
+        perturb_seeds_row(lv, n_seeds) for lv in summary["levels"]
     ]
 
 
@@ -85,11 +76,11 @@ def main(argv: list[str] | None = None) -> int:
         "",
         "**N(0, std²) on every parameter (the paper's):**",
         "",
-        *table(summaries["absolute"]),
+        *table(summaries["absolute"], len(seeds)),
         "",
         "**Noise std of each weight/bias tensor = level × its RMS:**",
         "",
-        *table(summaries["relative"]),
+        *table(summaries["relative"], len(seeds)),
         "",
     ]
     evals = args.out / "evals"

@@ -9,11 +9,9 @@ and GAIL vs SPaCIL paired by seed (one seed: mean ± std over episodes, no inter
 
 from __future__ import annotations
 
-import functools
 import json
 import math
 import shutil
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -690,7 +688,7 @@ def perturb_seeds_header(noise_scale: str) -> list[str]:
     ]
 
 
-def j_ratio_cells(ratio: dict | None) -> tuple[str, str]:
+def _j_ratio_cells(ratio: dict | None) -> tuple[str, str]:
     """A level's J / J(noise 0) paired by seed (``perturbation_over_seeds``' ``J_ratio``) as two table cells:
     the ratio with its interval, and whether J rises (only where the interval lies above 1)."""
     if ratio is None:
@@ -702,15 +700,15 @@ def j_ratio_cells(ratio: dict | None) -> tuple[str, str]:
     return f"{ratio['ratio']:.3f} [{lo:.3f}, {hi:.3f}]", verdict
 
 
-def perturb_seeds_row(level: dict, cell: Callable[[dict | None, str], str]) -> str:
-    """One level of ``perturbation_over_seeds``' summary as a table row; ``cell(value, fmt)`` writes the
-    return, J and J_raw cells."""
-    ratio, verdict = j_ratio_cells(level["J_ratio"])
+def perturb_seeds_row(level: dict, n_plan: int) -> str:
+    """One level of ``perturbation_over_seeds``' summary as a table row (``n_plan``: the seeds planned, so
+    that a cell over fewer says how many it has)."""
+    ratio, verdict = _j_ratio_cells(level["J_ratio"])
     n = len((level["J"] or {}).get("seeds", []))
-    return (
-        f"| {level['noise_std']:g} | {n} | {cell(level['return'], '.1f')} | {cell(level['J'], '.4g')} | "
-        f"{cell(level['J_raw'], '.4g')} | {ratio} | {verdict} |"
+    ret, j, j_raw = (
+        _seed_cell(level[k], f, n_plan) for k, f in (("return", ".1f"), ("J", ".4g"), ("J_raw", ".4g"))
     )
+    return f"| {level['noise_std']:g} | {n} | {ret} | {j} | {j_raw} | {ratio} | {verdict} |"
 
 
 def _perturb_seeds_table(t: PerturbTable, ctx: _Ctx) -> str:
@@ -727,8 +725,7 @@ def _perturb_seeds_table(t: PerturbTable, ctx: _Ctx) -> str:
                 records[seed] = rec
         rows = perturb_seeds_header(t.noise_scale)
         summary = perturbation_over_seeds(records) if records else {"levels": []}
-        cell = functools.partial(_seed_cell, n_plan=n_plan)
-        rows += [perturb_seeds_row(lv, cell) for lv in summary["levels"]]
+        rows += [perturb_seeds_row(lv, n_plan) for lv in summary["levels"]]
         if not summary["levels"]:
             rows.append("| " + " | ".join([MISSING] * 7) + " |")
         scale = (
