@@ -579,6 +579,20 @@ def _spacil_halfcheetah(preset: str) -> ExperimentSpec:
     )
 
 
+def _spacil_walker2d(preset: str) -> ExperimentSpec:
+    return _imitation_table(
+        preset,
+        ("Walker2d",),
+        "Walker2d-v5 at the quick budget (issue 17 item 4: SPaCIL against GAIL over ≥ 5 seeds on each task): "
+        "the quick expert (200 iterations × 5000 steps), Table 3's 10 demonstration episodes, GAIL and SPaCIL "
+        "at the quick row (100 iterations × 5000 steps, 500k) with Table 3's Walker2d weights (λ1 = λ2 = "
+        "0.001; not tuned). One seed needed about 2M steps for a normalized score of 0.8 (docs/RESULTS.md), "
+        "more than five seeds of both methods fit here, so this budget compares policies that have not "
+        "learned to walk; `spacil-table1 --preset paper` trains Walker2d at the paper's budget.",
+        home="spacil-walker2d",
+    )
+
+
 def _imitation_table(
     preset: str,
     envs: tuple[str, ...],
@@ -864,6 +878,13 @@ def _build_registry() -> None:
         "issue 17 items 3 and 4",
         "HalfCheetah-v5 at 1M imitation steps: expert → demos → GAIL and SPaCIL, return, normalized score and J",
         _spacil_halfcheetah,
+        presets=("quick",),
+    )
+    _register(
+        "spacil-walker2d",
+        "issue 17 item 4",
+        "Walker2d-v5 at the quick budget: expert → demos → GAIL and SPaCIL, return, normalized score and J",
+        _spacil_walker2d,
         presets=("quick",),
     )
     _register(
