@@ -96,6 +96,22 @@ def test_expected_runs():
         UsageError, match=r"^--preset 'paper' is not a preset of spacil-halfcheetah; accepted: quick\.$"
     ):
         plan("spacil-halfcheetah", "paper")
+    # spacil-walker2d (issue 17 item 4): the same chain for Walker2d at the quick row, every preset quick: the
+    # quick expert, GAIL and SPaCIL at the quick row's 100 iterations × 5000 steps with Table 3's Walker2d
+    # weights (λ1 = λ2 = 0.001; docs/TUNING.md, "SPaCIL λ on Walker2d at the quick budget")
+    w2d = plan("spacil-walker2d", "quick", seeds=(5, 6))
+    assert {s.argv[s.argv.index("--env") + 1] for s in w2d.steps if "--env" in s.argv} == {"Walker2d-v5"}
+    train = [s for s in w2d.steps if s.argv[0] == "train"]
+    assert len(train) == 4 and not any("--iterations" in s.argv for s in w2d.steps)
+    assert [s.argv[s.argv.index("--preset") + 1] for s in w2d.steps if "--preset" in s.argv] == ["quick"] * 5
+    assert all(s.home == "spacil-walker2d" for s in w2d.steps if s.kind != "report")
+    cfgs = [build_configs(w2d).configs[s.record].config for s in train]
+    assert [(c["trpo"]["iterations"], c["trpo"]["batch_size"]) for c in cfgs] == [(100, 5000)] * 4
+    assert [(c["lambda1"], c["lambda2"]) for c in cfgs] == [(0.0, 0.0)] * 2 + [(0.001, 0.001)] * 2
+    with pytest.raises(
+        UsageError, match=r"^--preset 'paper' is not a preset of spacil-walker2d; accepted: quick\.$"
+    ):
+        plan("spacil-walker2d", "paper")
     eps = plan("veronica-eps", "quick")
     assert [s.argv[s.argv.index("--eps") + 1] for s in eps.steps if "--eps" in s.argv] == [
         "0.01",

@@ -13,7 +13,8 @@ smoothness-zoo's PPO runs taking rl-baselines3-zoo's Pendulum-v1 row (issue 16: 
 steps, in every preset and variant, gain ``--learning-rate 0.001 --n-steps 1024 --n-envs 4 --gamma 0.9 --use-sde
 true --sde-sample-freq 4``; every other field of every step unchanged), and once for the added experiment
 `spacil-ant` (issue 17 item 3: its four quick variants appended; every plan of before compared equal first), and
-once for the added experiment `spacil-halfcheetah` (issue 17 items 3 and 4: the same, its four quick variants)."""
+once for the added experiment `spacil-halfcheetah` (issue 17 items 3 and 4: the same, its four quick variants),
+and once for the added experiment `spacil-walker2d` (issue 17 item 4: the same)."""
 
 from __future__ import annotations
 
