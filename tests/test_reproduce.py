@@ -98,7 +98,8 @@ def test_expected_runs():
         plan("spacil-halfcheetah", "paper")
     # spacil-walker2d (issue 17 item 4): the same chain for Walker2d at the quick row, every preset quick: the
     # quick expert, GAIL and SPaCIL at the quick row's 100 iterations × 5000 steps with Table 3's Walker2d
-    # weights (λ1 = λ2 = 0.001; docs/TUNING.md, "SPaCIL λ on Walker2d at the quick budget")
+    # weights (λ1 = 3000, λ2 = 1 since 2026-12-25: docs/TUNING.md, "SPaCIL λ on Walker2d at the quick budget";
+    # Table 3's 0.001, 0.001 before)
     w2d = plan("spacil-walker2d", "quick", seeds=(5, 6))
     assert {s.argv[s.argv.index("--env") + 1] for s in w2d.steps if "--env" in s.argv} == {"Walker2d-v5"}
     train = [s for s in w2d.steps if s.argv[0] == "train"]
@@ -107,7 +108,7 @@ def test_expected_runs():
     assert all(s.home == "spacil-walker2d" for s in w2d.steps if s.kind != "report")
     cfgs = [build_configs(w2d).configs[s.record].config for s in train]
     assert [(c["trpo"]["iterations"], c["trpo"]["batch_size"]) for c in cfgs] == [(100, 5000)] * 4
-    assert [(c["lambda1"], c["lambda2"]) for c in cfgs] == [(0.0, 0.0)] * 2 + [(0.001, 0.001)] * 2
+    assert [(c["lambda1"], c["lambda2"]) for c in cfgs] == [(0.0, 0.0)] * 2 + [(3000.0, 1.0)] * 2
     with pytest.raises(
         UsageError, match=r"^--preset 'paper' is not a preset of spacil-walker2d; accepted: quick\.$"
     ):

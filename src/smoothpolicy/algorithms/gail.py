@@ -163,9 +163,13 @@ PRESETS = ("quick", "paper")
 # three screenings): admissible, J below that of (300, 1) (the preset 2026-12-25, 01:35–03:05 UTC) on both
 # seeds; Table 3's (0.01, 0.001), λ1 = 100 and 300 were admissible with higher J, λ1 = 1000 was not
 # admissible. The quick HalfCheetah row is 200 iterations (below), the budget the weights were screened at.
+# Walker2d's λ1 = 3000, λ2 = 1 (Hopper's) is the same rule's choice on the unreported seeds 10 and 11, val, at the
+# quick row's 100 iterations (docs/TUNING.md, "SPaCIL λ on Walker2d at the quick budget", 2026-12-25): admissible,
+# J below Table 3's on both seeds; Table 3's (0.001, 0.001) was not admissible (return below GAIL's).
 QUICK_LAMBDAS = {
     "Hopper": {"lambda1": 3000.0, "lambda2": 1.0},
     "HalfCheetah": {"lambda1": 500.0, "lambda2": 1.0},
+    "Walker2d": {"lambda1": 3000.0, "lambda2": 1.0},
 }
 
 
@@ -179,7 +183,7 @@ PAPER: MappingProxyType[str, GAILConfig] = MappingProxyType(
     {family: _spacil(TRPO_PAPER[family], table3(family)) for family in (*TABLE3, OTHER_ENVS)}
 )
 # quick: TRPO quick (batch 5000, γ 0.99) for 100 iterations with the best of 5 evaluation episodes every 5
-# iterations kept, λ of QUICK_LAMBDAS where given (Hopper, HalfCheetah) else Table 3. Reacher, Hopper and
+# iterations kept, λ of QUICK_LAMBDAS where given (Hopper, HalfCheetah, Walker2d) else Table 3. Reacher, Hopper and
 # HalfCheetah: 200 iterations (Reacher's is the paper's; at 60 Reacher was not learned, at 100 GAIL's Hopper
 # training reached a good policy and lost it on half the seeds; at 100 no HalfCheetah val run's selection had
 # reached 0.8 of the expert (best 0.28-0.69 on seeds 10, 11), at 200 three of four had; docs/TUNING.md,

@@ -585,8 +585,9 @@ def _spacil_walker2d(preset: str) -> ExperimentSpec:
         ("Walker2d",),
         "Walker2d-v5 at the quick budget (issue 17 item 4: SPaCIL against GAIL over ≥ 5 seeds on each task): "
         "the quick expert (200 iterations × 5000 steps), Table 3's 10 demonstration episodes, GAIL and SPaCIL "
-        "at the quick row (100 iterations × 5000 steps, 500k) with Table 3's Walker2d weights (λ1 = λ2 = "
-        "0.001; not tuned). One seed needed about 2M steps for a normalized score of 0.8 (docs/RESULTS.md), "
+        "at the quick row (100 iterations × 5000 steps, 500k) with the quick Walker2d weights (λ1 = 3000, "
+        "λ2 = 1, chosen on the unreported val seeds 10 and 11, docs/TUNING.md; Table 3's 0.001, 0.001 before "
+        "2026-12-25). One seed needed about 2M steps for a normalized score of 0.8 (docs/RESULTS.md), "
         "more than five seeds of both methods fit here, so this budget compares policies that have not "
         "learned to walk; `spacil-table1 --preset paper` trains Walker2d at the paper's budget.",
         home="spacil-walker2d",

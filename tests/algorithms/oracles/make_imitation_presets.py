@@ -5,7 +5,8 @@ named frozen instances; the test (``test_imitation_presets.py``) holds the new c
 changes since, edited by hand: the quick Hopper SPaCIL λ1 300 → 1000 (docs/TUNING.md, issue 12) → 3000
 (issue 17's Hopper screening at 200 iterations); the quick HalfCheetah SPaCIL λ1, λ2 0.01, 0.001 → 300, 1 →
 500, 1 (docs/TUNING.md, issue 17's HalfCheetah screenings) and its quick GAIL/SPaCIL iterations 100 → 200
-(docs/TUNING.md, "HalfCheetah's quick budget"); the TRPO field ``normalize_reward`` (default
+(docs/TUNING.md, "HalfCheetah's quick budget"); the quick Walker2d SPaCIL λ1, λ2 0.001, 0.001 → 3000, 1
+(docs/TUNING.md, "SPaCIL λ on Walker2d at the quick budget"); the TRPO field ``normalize_reward`` (default
 ``False``, so no row's behaviour changed) in every row, and ``zoo`` in the TRPO error sentence's list (issue
 17: the expert-only ``zoo`` preset, not in this oracle's ``PRESETS``).
 
