@@ -488,9 +488,14 @@ def _imitation_runs(
     at ``expert_preset`` (default: ``preset``), GAIL and SPaCIL at ``iterations`` (default: the preset's)."""
     low = env.lower()
     gym_id = f"{env}-v5"
-    q = {"Reacher": (300, 900, 960), "Hopper": (660, 840, 840), "HalfCheetah": (870, 1150, 1150)}.get(
-        env, (1800, 900, 900)
-    )  # HalfCheetah: its expert and spacil-halfcheetah's 200 iterations, two runs at a time (session 14)
+    q = {
+        "Reacher": (300, 900, 960),
+        "Hopper": (660, 840, 840),
+        "HalfCheetah": (870, 1150, 1150),
+        "Walker2d": (1260, 600, 660),
+    }.get(env, (1800, 900, 900))
+    # HalfCheetah: its expert and spacil-halfcheetah's 200 iterations, two runs at a time (session 14); Walker2d:
+    # spacil-walker2d's quick row, two at a time (session 22)
     expert = Run(
         name=f"{low}-expert",
         call=Expert(env=gym_id, preset=expert_preset or preset),
