@@ -106,7 +106,8 @@ def test_expected_runs():
     assert len(train) == 4 and not any("--iterations" in s.argv for s in w2d.steps)
     assert [s.argv[s.argv.index("--preset") + 1] for s in w2d.steps if "--preset" in s.argv] == ["quick"] * 5
     assert all(s.home == "spacil-walker2d" for s in w2d.steps if s.kind != "report")
-    cfgs = [build_configs(w2d).configs[s.record].config for s in train]
+    built = build_configs(w2d)
+    cfgs = [built.configs[s.record].config for s in train]
     assert [(c["trpo"]["iterations"], c["trpo"]["batch_size"]) for c in cfgs] == [(100, 5000)] * 4
     assert [(c["lambda1"], c["lambda2"]) for c in cfgs] == [(0.0, 0.0)] * 2 + [(3000.0, 1.0)] * 2
     with pytest.raises(
