@@ -446,3 +446,61 @@ def test_train_prints_the_final_evaluation_it_wrote(one_iteration_runs, tmp_path
     assert json.loads((out / "eval-final.json").read_text()) == test_file  # still there, not printed
     third = printed(["--iterations", "3", "--resume"])  # back on test: the file written again, printed fresh
     assert third == [json.loads((out / "eval-final.json").read_text())] and third[0]["iterations"] == 3
+
+
+def test_bc_warm_start_fits_the_demonstrations_and_leaves_the_std(tmp_path, tiny_trpo):
+    """The warm start: the normalizer holds the demonstrations' statistics (closed form), the mean network's
+    error on them falls far below the start's, the log std is untouched, and its own generator makes it
+    repeatable without touching the run's stream."""
+    from smoothpolicy.algorithms.gail import bc_warm_start
+
+    data = DemonstrationDataset.load(_demos(tmp_path / "d.npz"))
+    obs = torch.as_tensor(data.observations, dtype=torch.float32)
+    act = torch.as_tensor(data.actions, dtype=torch.float32)
+    cfg = replace(GAILConfig(trpo=tiny_trpo), bc_epochs=150, bc_lr=3e-3, bc_batch=32)
+
+    def fresh():
+        gen = torch.Generator().manual_seed(0)
+        return build_actor_critic(tiny_trpo, 4, 1, [-3.0], [3.0], gen)[0], gen
+
+    policy, gen = fresh()
+    state = gen.get_state()
+    before, after = bc_warm_start(policy, obs, act, cfg)
+    assert torch.equal(gen.get_state(), state)  # the run's generator drew nothing
+    assert float(policy.normalizer.count) == obs.shape[0]
+    assert torch.allclose(policy.normalizer.mean.float(), obs.mean(0), atol=1e-5)
+    assert torch.allclose(policy.normalizer.var.float(), obs.var(0, unbiased=False), rtol=1e-4)
+    with torch.no_grad():
+        mse = float(((policy.unclamped(obs) - act) ** 2).mean())
+    assert mse == pytest.approx(after, rel=1e-6) and after < 0.05 * before
+    assert torch.equal(policy.net.log_std, torch.full_like(policy.net.log_std, tiny_trpo.log_std_init))
+    again, _ = fresh()
+    bc_warm_start(again, obs, act, cfg)
+    assert _same(policy.state_dict(), again.state_dict())
+
+
+def test_gail_with_bc_warm_start_records_it_and_old_runs_resume(one_iteration_runs, tmp_path, tiny_trpo):
+    import json
+
+    demos, runs = one_iteration_runs
+    cfg = replace(_tiny(tiny_trpo, demos), bc_epochs=5)
+    run = train(cfg, tmp_path / "bc", progress=False)
+    first = read_jsonl(run / "metrics.jsonl")[0]
+    assert first["bc_mse_after"] < first["bc_mse_before"]
+    assert not _same(_state(run)["policy"], _state(runs["gail"])["policy"])
+    # a GAIL run saved before the warm start existed resumes as one without it
+    saved = json.loads((runs["gail"] / "config.json").read_text())
+    for k in ("bc_epochs", "bc_lr", "bc_batch"):
+        del saved["config"][k]
+    old = tmp_path / "old"
+    import shutil
+
+    shutil.copytree(runs["gail"], old)
+    (old / "config.json").write_text(json.dumps(saved))
+    more = replace(_tiny(tiny_trpo, demos), trpo=replace(tiny_trpo, iterations=2))
+    train(more, old, resume=True, progress=False)
+    assert [r["iteration"] for r in read_jsonl(old / "metrics.jsonl")] == [1, 2]
+    with pytest.raises(UsageError, match="bc_epochs"):
+        replace(cfg, bc_epochs=-1)
+    with pytest.raises(UsageError, match="bc_batch"):
+        replace(cfg, bc_batch=0)

@@ -51,7 +51,7 @@ from smoothpolicy.algorithms.trpo import (
     snapshot,
     train_with_hooks,
 )
-from smoothpolicy.config import check
+from smoothpolicy.config import check, field_defaults
 from smoothpolicy.policies import MLP, ControlPolicy, GaussianMLP, load_policy_file
 from smoothpolicy.runio import UsageError
 from smoothpolicy.runs import RunFolder, eval_file_name
@@ -102,6 +102,15 @@ class GAILConfig:
             ``val`` (choices, docs/TUNING.md). Evaluation only: a resumed run may change it.
         j_trajectories: trajectories (stochastic actions) over which J is measured (paper: 150).
         j_steps: PGD steps of the J estimate.
+        bc_epochs: epochs of behaviour cloning of the generator's mean action on the demonstrations
+            before the first iteration (0, the default and the paper's: GAIL starts from the random
+            initialization). A warm start in the manner of BC-initialized GAIL: the policy's observation
+            normalizer first takes the demonstrations' states, then the mean network is fitted by Adam
+            (``bc_lr``, minibatches of ``bc_batch``) on the squared error to the demonstrated actions; the
+            standard deviation stays at ``trpo.log_std_init``. Its own random stream (``seed + 2``):
+            with 0 nothing is drawn and the run is the one without the option.
+        bc_lr: Adam learning rate of the warm start.
+        bc_batch: minibatch size of the warm start.
     """
 
     trpo: TRPOConfig = field(default_factory=TRPOConfig)
@@ -122,13 +131,18 @@ class GAILConfig:
     final_eval_split: EvalSplit = "test"
     j_trajectories: int = 150
     j_steps: int = 10
+    bc_epochs: int = 0
+    bc_lr: float = 1e-3
+    bc_batch: int = 64
 
     def __post_init__(self) -> None:
         check(
             self,
             nonneg=("lambda1", "lambda2", "pgd_step", "pgd_init_std"),
-            positive=("eps", "policy_sigma", "disc_lr"),
+            positive=("eps", "policy_sigma", "disc_lr", "bc_lr"),
+            positive_int=("bc_batch",),
             nonneg_int=(
+                "bc_epochs",
                 "reg_batch",
                 "pgd_steps",
                 "disc_updates",
@@ -405,6 +419,40 @@ def load_demonstrations(cfg: GAILConfig):
     return demos
 
 
+def bc_warm_start(
+    policy: ControlPolicy, obs: torch.Tensor, act: torch.Tensor, cfg: GAILConfig
+) -> tuple[float, float]:
+    """Behaviour cloning of ``policy``'s mean action on the demonstrations ``obs: (m, obs_dim)``, ``act:
+    (m, act_dim)`` (:attr:`GAILConfig.bc_epochs`): the normalizer (if any) takes ``obs`` first, then
+    ``bc_epochs`` epochs of Adam on the mean squared error in minibatches of ``bc_batch``, drawn from a
+    generator seeded ``trpo.seed + 2``. The log standard deviation is not trained. Returns the mean squared
+    error before and after (the first iteration's record holds them: ``bc_mse_before``, ``bc_mse_after``).
+    Raises ``RuntimeError`` if a minibatch's loss is not finite."""
+    if policy.normalizer is not None:
+        policy.normalizer.update(obs.double())
+    net = policy.net
+    params = [p for n, p in net.named_parameters() if n != "log_std"]
+    opt = torch.optim.Adam(params, lr=cfg.bc_lr)
+    gen = torch.Generator().manual_seed(cfg.trpo.seed + 2)
+
+    def mse() -> float:
+        with torch.no_grad():
+            return float(((net(policy.features(obs)) - act) ** 2).mean())
+
+    before, m = mse(), obs.shape[0]
+    for _ in range(cfg.bc_epochs):
+        perm = torch.randperm(m, generator=gen)
+        for i in range(0, m, cfg.bc_batch):
+            idx = perm[i : i + cfg.bc_batch]
+            loss = ((net(policy.features(obs[idx])) - act[idx]) ** 2).mean()
+            if not torch.isfinite(loss):
+                raise RuntimeError(f"the behaviour-cloning warm start's loss is {float(loss)}.")
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    return before, mse()
+
+
 class GAILHooks(TRPOHooks):
     """GAIL/SPaCIL as TRPO hooks: the discriminator's reward (Eq. 3), ``λ1 · R^π`` as the extra policy loss
     (Eq. 13) and the discriminator step with ``λ2 · R^c`` (Eq. 15) after the update.
@@ -419,6 +467,7 @@ class GAILHooks(TRPOHooks):
         self.expert_obs, self.expert_act = expert_obs, expert_act
         self.reg_gen = torch.Generator().manual_seed(cfg.trpo.seed + 1)
         self._reward = np.zeros(0)
+        self.bc_loss: tuple[float, float] | None = None
 
     def setup(self, policy: ControlPolicy, value: MLP, generator: torch.Generator) -> None:
         cfg, obs = self.cfg, self.expert_obs
@@ -429,6 +478,8 @@ class GAILHooks(TRPOHooks):
         paper_init_(self.disc.net, generator)
         self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=cfg.disc_lr)
         self.expert_obs_n = self.disc.normalize(obs)
+        if cfg.bc_epochs > 0:  # on resume the checkpoint's policy replaces this one
+            self.bc_loss = bc_warm_start(policy, obs, self.expert_act, cfg)
 
     def reward(self, batch: Any, obs: torch.Tensor) -> np.ndarray:
         """1. the reward of the current cost (discriminator)."""
@@ -472,7 +523,7 @@ class GAILHooks(TRPOHooks):
         with torch.no_grad():
             acc_agent = float((disc(obs, act_env) > 0).float().mean())
             acc_expert = float((disc(self.expert_obs, self.expert_act) < 0).float().mean())
-        return asdict(
+        record = asdict(
             GAILMetrics(
                 gail_reward=float(self._reward.mean()),
                 disc_loss=disc_loss,
@@ -482,6 +533,10 @@ class GAILHooks(TRPOHooks):
                 cost_reg=cost_reg,
             )
         )
+        if self.bc_loss is not None:  # the warm start's errors, in the first iteration's record
+            record["bc_mse_before"], record["bc_mse_after"] = self.bc_loss
+            self.bc_loss = None
+        return record
 
     def state_dict(self) -> dict[str, Any]:
         return {
@@ -496,9 +551,16 @@ class GAILHooks(TRPOHooks):
         self.reg_gen.set_state(state["reg_generator"])
 
 
+# GAIL fields added after runs were made, with the default that keeps those runs' behaviour: a saved config
+# without one stands for the default (the warm start: off).
+_LATER_FIELDS = ("bc_epochs", "bc_lr", "bc_batch")
+
+
 def _resume_check(saved: dict[str, Any], now: dict[str, Any]) -> list[str]:
     """TRPO's resume check, also ignoring ``final_eval_split`` (evaluation only; runs from before it existed
-    have none)."""
+    have none); a field of :data:`_LATER_FIELDS` missing from ``saved`` stands for its default."""
+    defaults = field_defaults(GAILConfig)
+    saved = {**{k: defaults[k] for k in _LATER_FIELDS}, **saved}
     return [k for k in resume_check(saved, now) if k != "final_eval_split"]
 
 
