@@ -2,7 +2,7 @@
 default: every environment × preset resolves field for field, types included, to what the dict-merge presets
 gave (``oracles/imitation_presets.json``, written by ``oracles/make_imitation_presets.py`` from main at
 afa586b, before the change; fields added since are edited in at their default, the behaviour before them:
-``eval_resets``; values a registered choice of docs/TUNING.md changed since are edited to the new value: the
+``eval_resets``, the warm start's ``bc_epochs`` (0), ``bc_lr``, ``bc_batch``; values a registered choice of docs/TUNING.md changed since are edited to the new value: the
 quick Reacher rows' iterations and selection, the quick Hopper rows' iterations), and the tables cannot be
 changed behind a caller's back."""
 
