@@ -7,12 +7,18 @@ discriminator pace on Hopper" and "… on Reacher"): applies the rule registered
         --out docs/tuning/gail-hopper-iterations
     python experiments/spacil/summarize_gail_candidate.py runs/gen --candidate reacher-disc-lr \\
         --out docs/tuning/gail-reacher-disc-lr
+    python experiments/spacil/summarize_gail_candidate.py runs/r17 --candidate reacher-bc \\
+        --reference-dir docs/tuning/gail-reacher-common-resets --out docs/tuning/gail-reacher-bc
 
 Candidates (:data:`CANDIDATES`; run folders ``<runs>/<arm>-seed<S>/``): ``disc-lr``, Hopper, ``disc_lr`` 0.001
 (``hopper-gail-lr1e-3``) against the quick row (``disc_lr`` 0.01, 100 iterations: ``hopper-gail-lr1e-2``);
 ``iterations``, Hopper, 200 iterations (``hopper-gail-200it``) against the same reference; ``reacher-disc-lr``,
 Reacher, ``disc_lr`` 0.001 (``reacher-gail-crn20-lr1e-3``) against the quick row (``reacher-gail-crn20``: 200
-iterations, every iteration × 20 episodes on common resets). Each run's val evaluation, config and selection
+iterations, every iteration × 20 episodes on common resets); ``reacher-bc``, Reacher, the behaviour-cloning warm
+start ``bc_epochs`` 50 with ``trpo.log_std_init`` −2 (``reacher-gail-crn20-bc50std-2``) against the same
+reference ("GAIL's warm start on Reacher"). With ``--reference-dir`` the reference runs are read from a
+committed screening folder (``<arm>-seed<S>.json``, ``<arm>-seed<S>-config.json`` and ``selection.json``)
+instead of run folders; their training returns are then not compared. Each run's val evaluation, config and selection
 evaluations are copied into ``--out``. Rule (``screening.better``): the candidate is adopted only if its val
 return is higher on at least 3 of the seeds 10–13 and the 95 % percentile-bootstrap interval of the pooled
 paired difference candidate − reference (episodes paired by seed and val reset, 10,000 resamples) lies wholly
@@ -24,11 +30,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
 import torch
-from screening import better, kept, paired_returns, same_training, selection_run
+from screening import better, kept, paired_returns, same_training, selection_run, val_record
 
 from smoothpolicy.evaluation.gym import normalized_score, random_policy_return
 from smoothpolicy.evaluation.stats import bootstrap_ci
@@ -57,7 +64,26 @@ CANDIDATES = {
         ("reacher-gail-crn20", 200, "disc_lr 0.01"),
         ("reacher-gail-crn20-lr1e-3", 200, "disc_lr 0.001"),
     ),
+    "reacher-bc": (
+        "Reacher-v5",
+        "GAIL's warm start on Reacher",
+        ("reacher-gail-crn20", 200, "the quick row"),
+        ("reacher-gail-crn20-bc50std-2", 200, "bc_epochs 50, log_std_init -2"),
+    ),
 }
+
+
+def committed_run(
+    ref_dir: Path, arm: str, seed: int, out: Path, iterations: int
+) -> tuple[dict, list[list[float]]]:
+    """A reference run of a committed screening folder: its val evaluation (checked as
+    :func:`screening.val_record` does; copied into ``out``) and its selection evaluations."""
+    rec = val_record(ref_dir / f"{arm}-seed{seed}.json", seed, iterations)
+    for suffix in (".json", "-config.json"):
+        shutil.copyfile(ref_dir / f"{arm}-seed{seed}{suffix}", out / f"{arm}-seed{seed}{suffix}")
+    label = arm.split("-gail-")[1]
+    sel = json.loads((ref_dir / "selection.json").read_text())[f"{label}-seed{seed}"]
+    return rec, [[int(i), float(r)] for i, r in sel["selection_evaluations"]]
 
 
 def references(runs: Path, out: Path, env: str) -> dict:
@@ -93,6 +119,11 @@ def main() -> None:
     ap.add_argument("runs", type=Path, help="folder of the runs (<arm>-seed<S>/, <env>-expert/)")
     ap.add_argument("--candidate", choices=sorted(CANDIDATES), required=True)
     ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument(
+        "--reference-dir",
+        type=Path,
+        help="read the reference runs from this committed screening folder instead of run folders",
+    )
     args = ap.parse_args()
     torch.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -104,15 +135,20 @@ def main() -> None:
     for s in SEEDS:
         new_run = args.runs / f"{new_arm}-seed{s}"
         old_run = args.runs / f"{old_arm}-seed{s}"
-        if not ((new_run / "eval-val-final.json").is_file() and (old_run / "eval-val-final.json").is_file()):
+        ref = args.reference_dir
+        have_old = (ref / f"{old_arm}-seed{s}.json") if ref else (old_run / "eval-val-final.json")
+        if not ((new_run / "eval-val-final.json").is_file() and have_old.is_file()):
             continue
         new, m_new, ev_new = selection_run(new_run, s, args.out, new_it)
-        old, m_old, ev_old = selection_run(old_run, s, args.out, old_it)
+        if ref:
+            (old, ev_old), m_old = committed_run(ref, old_arm, s, args.out, old_it), None
+        else:
+            old, m_old, ev_old = selection_run(old_run, s, args.out, old_it)
         selection[f"{new_label}-seed{s}"] = ev_new
         selection[f"{old_label}-seed{s}"] = ev_old
         if args.candidate == "iterations":  # the first 100 iterations are the reference's training
             same[s] = [x["train_return"] for x in m_new[:old_it]] == [x["train_return"] for x in m_old]
-        elif (other := same_training(old_run, m_new)) is not None:
+        elif not args.reference_dir and (other := same_training(old_run, m_new)) is not None:
             same[s] = other  # expected False: the discriminator's pace changes the rewards
         ra, rb = paired_returns(new, old, s)
         a_all.append(ra)
@@ -156,7 +192,8 @@ def main() -> None:
         f"# GAIL on {env}: {new_name} against {old_name}, seeds 10–13, val",
         "",
         f"`python experiments/spacil/summarize_gail_candidate.py {args.runs} --candidate {args.candidate} "
-        f'--out {args.out}`; the rule of docs/TUNING.md ("{section}"). Val return over 100 '
+        + (f"--reference-dir {args.reference_dir} " if args.reference_dir else "")
+        + f'--out {args.out}`; the rule of docs/TUNING.md ("{section}"). Val return over 100 '
         f"episodes (mean length in parentheses); the difference paired by val reset; score = (R − R_random) / "
         f"(R_expert − R_random) with R_expert {e:.2f} (the expert on the same 100 val resets) and R_random "
         f"{r:.2f} (uniform actions, val); kept = the iteration policy.pt holds; last = the last selection "
