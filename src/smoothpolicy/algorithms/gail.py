@@ -209,19 +209,29 @@ PAPER: MappingProxyType[str, GAILConfig] = MappingProxyType(
 # took 14 minutes and a Reacher run (1M steps) 12–21 minutes on a shared 2-core machine with one torch thread,
 # two at a time, final evaluation included.
 QUICK_ITERATIONS = {"Reacher": 200, "Hopper": 200, "HalfCheetah": 200}
+# Reacher's generator starts from a behaviour-cloning warm start of its mean (50 epochs on the demonstrations)
+# with σ = exp(−2) ≈ 0.135 instead of the paper's random start with σ = 1: the registered rule's choice on
+# the unreported seeds 10–13, val (docs/TUNING.md, "GAIL's warm start on Reacher", 2026-12-25: higher on 4 of
+# 4, pooled +1.47 [+1.23, +1.73]); from the random start every seed first drifts to a spinning arm for ~100
+# iterations and two of the five reported seeds never recovered.
+QUICK_WARM_START = {"Reacher": {"bc_epochs": 50, "log_std_init": -2.0}}
 QUICK_SELECTION = {"Reacher": {"eval_every": 1, "eval_episodes": 20, "eval_resets": "common"}}
+
+
+def _quick(family: str) -> GAILConfig:
+    warm = QUICK_WARM_START.get(family, {})
+    trpo = replace(
+        TRPO_QUICK[family],
+        iterations=QUICK_ITERATIONS.get(family, 100),
+        **QUICK_SELECTION.get(family, {"eval_episodes": 5}),
+        **({"log_std_init": warm["log_std_init"]} if warm else {}),
+    )
+    row = _spacil(trpo, QUICK_LAMBDAS.get(family, table3(family)))
+    return replace(row, bc_epochs=warm["bc_epochs"]) if warm else row
+
+
 QUICK: MappingProxyType[str, GAILConfig] = MappingProxyType(
-    {
-        family: _spacil(
-            replace(
-                TRPO_QUICK[family],
-                iterations=QUICK_ITERATIONS.get(family, 100),
-                **QUICK_SELECTION.get(family, {"eval_episodes": 5}),
-            ),
-            QUICK_LAMBDAS.get(family, table3(family)),
-        )
-        for family in (*TABLE3, OTHER_ENVS)
-    }
+    {family: _quick(family) for family in (*TABLE3, OTHER_ENVS)}
 )
 _BY_NAME = {"quick": QUICK, "paper": PAPER}
 
