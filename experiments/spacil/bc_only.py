@@ -9,7 +9,9 @@ Each RUN is a finished warm-started run folder: its ``config.json`` gives the ge
 networks, ``log_std_init``) and the warm start (``bc_epochs``, ``bc_lr``, ``bc_batch``); the policy is built
 with the run's seed as training builds it and warmed on the run's demonstrations, and the run's first
 ``metrics.jsonl`` record is checked to hold the same errors (``bc_mse_before``, ``bc_mse_after``), so the
-policy evaluated is the run's own iteration 0. Writes ``DIR/<run>-bc.json`` per run.
+policy evaluated is the run's own iteration 0. Writes ``DIR/<run>-bc.json`` per run and ``DIR/summary.json``:
+each run's final evaluation on the split (``eval-final.json`` or ``eval-val-final.json``) against its warm
+start, and the pooled difference run − warm start paired by reset (95 % percentile-bootstrap interval).
 """
 
 from __future__ import annotations
@@ -18,12 +20,15 @@ import argparse
 import json
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from smoothpolicy.algorithms.gail import GAILConfig, bc_warm_start, evaluate_policy, load_demonstrations
 from smoothpolicy.algorithms.trpo import TRPOConfig, build_actor_critic
 from smoothpolicy.evaluation.splits import check_split, gym_episode_seed
+from smoothpolicy.evaluation.stats import paired_difference
 from smoothpolicy.runio import atomic_write_json
+from smoothpolicy.runs import eval_file_name
 from smoothpolicy.sim.gym_utils import env_info
 
 
@@ -67,6 +72,7 @@ def main() -> None:
     torch.set_num_threads(1)
     split = check_split(args.split)
     args.out.mkdir(parents=True, exist_ok=True)
+    rows, runs_r, bc_r = [], [], []
     for run in args.runs:
         cfg, policy = bc_policy(run)
         tc = cfg.trpo
@@ -75,7 +81,19 @@ def main() -> None:
         summary.update(algorithm="bc-warm-start", env_id=tc.env_id, seed=tc.seed, iterations=0, split=split,
                        run=str(run), bc_epochs=cfg.bc_epochs)  # fmt: skip
         atomic_write_json(args.out / f"{run.name}-bc.json", summary)
-        print(f"{run.name}: return {summary['return_mean']:.2f}, J {summary['J']:.4g}")
+        final = json.loads((run / eval_file_name("final", split=split)).read_text())
+        if final["reset_seeds"] != summary["reset_seeds"]:
+            raise SystemExit(f"{run}: its final evaluation is not on the resets of the warm start's")
+        runs_r.append(np.asarray(final["returns"], float))
+        bc_r.append(np.asarray(summary["returns"], float))
+        rows.append({"run": run.name, "seed": tc.seed, "return_run": final["return_mean"],
+                     "return_bc": summary["return_mean"], "J_run": final["J"], "J_bc": summary["J"]})  # fmt: skip
+        print(f"{run.name}: warm start alone return {summary['return_mean']:.2f}, J {summary['J']:.4g}; "
+              f"the run {final['return_mean']:.2f}, J {final['J']:.4g}")  # fmt: skip
+    d = paired_difference(np.concatenate(runs_r), np.concatenate(bc_r), "task_error_mean")  # a plain mean
+    out = {"split": split, "rows": rows, "run_minus_bc": d["difference"], "ci95": d["ci95"]}
+    atomic_write_json(args.out / "summary.json", out)
+    print(f"pooled run − warm start {d['difference']:+.3f} [{d['ci95'][0]:+.3f}, {d['ci95'][1]:+.3f}]")
 
 
 if __name__ == "__main__":
