@@ -538,7 +538,8 @@ def _spacil_table1(preset: str) -> ExperimentSpec:
             "The quick preset covers Reacher and Hopper only (Walker2d, HalfCheetah, Ant need far more "
             "samples than a 2-core machine gives in an hour); TRPO quick settings: batch 5000, experts 200 "
             "iterations (Reacher 100), GAIL/SPaCIL 200 iterations (Reacher's is the paper's; Hopper's was chosen on "
-            "val, docs/TUNING.md)."
+            "val, docs/TUNING.md); Reacher's generator starts from a behaviour-cloning warm start with σ = 0.135 "
+            "(chosen on val, docs/TUNING.md)."
             if preset == "quick"
             else "The paper preset: batch 50000 (Reacher 5000), 500 iterations (Reacher 200), 5 seeds."
         ),
