@@ -488,6 +488,10 @@ def test_gail_with_bc_warm_start_records_it_and_old_runs_resume(one_iteration_ru
     first = read_jsonl(run / "metrics.jsonl")[0]
     assert first["bc_mse_after"] < first["bc_mse_before"]
     assert not _same(_state(run)["policy"], _state(runs["gail"])["policy"])
+    # resumed, it continues the checkpoint's policy and records no second warm start
+    train(replace(cfg, trpo=replace(cfg.trpo, iterations=2)), run, resume=True, progress=False)
+    second = read_jsonl(run / "metrics.jsonl")[1]
+    assert second["iteration"] == 2 and "bc_mse_before" not in second
     # a GAIL run saved before the warm start existed resumes as one without it
     saved = json.loads((runs["gail"] / "config.json").read_text())
     for k in ("bc_epochs", "bc_lr", "bc_batch"):

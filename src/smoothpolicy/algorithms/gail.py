@@ -556,6 +556,7 @@ class GAILHooks(TRPOHooks):
         }
 
     def load_state_dict(self, state) -> None:
+        self.bc_loss = None  # a resumed run continues the checkpoint's policy: no warm start to record
         self.disc.load_state_dict(state["disc"])
         self.disc_opt.load_state_dict(state["disc_opt"])
         self.reg_gen.set_state(state["reg_generator"])
